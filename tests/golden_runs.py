@@ -1,0 +1,97 @@
+"""Golden runs: short flights of the shipped scenarios whose outputs must not change by accident.
+
+Each run is stored as a small JSON file: a SHA-256 of every record array (its
+name, dtype, shape and bytes), the summary without its wall-clock fields, and a
+few decimated rows of every float record so that a mismatch says by how much.
+Regenerate with ``python tests/golden_runs.py`` when a change is meant to alter
+results, and say so in the commit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from aosat_mj.config import load_scenario_dict, scenario_from_dict
+from aosat_mj.simulator import Simulator
+
+GOLDEN_DIR = Path(__file__).with_name("golden")
+# Wall-clock fields vary from run to run; everything else is a pure function of the inputs.
+WALL_CLOCK_KEYS = ("wall_time_s", "real_time_factor")
+N_SAMPLES = 8  # decimated rows kept per record, for a readable diff
+
+# name -> (shipped scenario, duration [s], replacement events or None)
+RUNS: dict[str, tuple[str, float, list[dict] | None]] = {
+    "tumble": ("tumble", 200.0, None),
+    "detumble": ("detumble", 200.0, None),
+    "spin": ("spin", 200.0, None),
+    "despin": ("despin", 200.0, None),
+    "spin-loose": ("spin-loose", 240.0, None),
+    # The concept of operations compressed: release, spin and de-spin within minutes.
+    "conops": ("conops", 300.0, [{"t_s": 60.0, "action": "release"},
+                                 {"t_s": 100.0, "action": "mode", "value": "spin"},
+                                 {"t_s": 220.0, "action": "mode", "value": "despin"}]),
+}
+
+
+def scenario_for(name: str):
+    base, duration_s, events = RUNS[name]
+    data = load_scenario_dict(base)
+    data.setdefault("scenario", {}).update(name=base, duration_s=duration_s)
+    if events is not None:
+        data["events"] = events
+    return scenario_from_dict(data)
+
+
+def _digest(values: np.ndarray) -> str:
+    a = np.ascontiguousarray(values)
+    h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
+    h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def fingerprint(records: dict, summary: dict) -> dict:
+    """What a golden file holds for one run: hashes, decimated samples and the summary."""
+    hashes, samples = {}, {}
+    for key in sorted(records):
+        values = np.asarray(records[key])
+        hashes[key] = _digest(values)
+        if values.dtype.kind == "f" and len(values) and not key.startswith("particles_"):
+            rows = np.unique(np.linspace(0, len(values) - 1, N_SAMPLES).round().astype(int))
+            samples[key] = values[rows].astype(float).tolist()
+    kept = {k: v for k, v in summary.items() if k not in WALL_CLOCK_KEYS}
+    # JSON round trip: the summary is compared as it is written to summary.json.
+    kept = json.loads(json.dumps(kept, default=_plain))
+    return {"hashes": hashes, "samples": samples, "summary": kept}
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(type(value))
+
+
+def fly(name: str) -> dict:
+    result = Simulator(scenario_for(name)).run()
+    return fingerprint(result.records, result.summary)
+
+
+def golden_path(name: str) -> Path:
+    return GOLDEN_DIR / f"{name}.json"
+
+
+def main(names: list[str]) -> None:
+    GOLDEN_DIR.mkdir(exist_ok=True)
+    for name in names or list(RUNS):
+        golden_path(name).write_text(json.dumps(fly(name), indent=1, sort_keys=True) + "\n")
+        print(f"wrote {golden_path(name)}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
