@@ -23,9 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aosat_mj.constants import RAD_S_PER_RPM, WHEEL_MAX_SPEED_RPM, WHEEL_MAX_TORQUE_NM
 from aosat_mj.errors import ConfigError
-
-_RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 
 # ---------------------------------------------------------------- magnetorquers
 
@@ -179,8 +178,8 @@ class ReactionWheelParams:
     lives in the MJCF model, not here: these are the motor and bearing limits.
     """
 
-    max_torque_nm: float = 0.004  # [N m] RWP015 class, PHYSICS.md section 6
-    max_speed_rpm: float = 6000.0  # [rpm] RWP015 class: 0.015 N m s at 6000 rpm
+    max_torque_nm: float = WHEEL_MAX_TORQUE_NM  # [N m] RWP015 class
+    max_speed_rpm: float = WHEEL_MAX_SPEED_RPM  # [rpm] RWP015 class: 0.015 N m s at 6000 rpm
     # [N m] bearing Coulomb friction; off by default. PHYSICS.md gives ~5e-5 N m
     # as typical for a wheel of this class.
     coulomb_friction_nm: float = 0.0
@@ -207,7 +206,7 @@ class ReactionWheelParams:
     @property
     def max_speed_rad_s(self) -> float:
         """Largest rotor speed relative to the bus [rad/s] (6000 rpm = 628.3 rad/s)."""
-        return self.max_speed_rpm * _RPM_TO_RAD_S
+        return self.max_speed_rpm * RAD_S_PER_RPM
 
 
 def wheel_motor_torque_nm(command_nm: float, wheel_speed_rad_s: float,
@@ -245,6 +244,24 @@ def wheel_motor_torque_nm(command_nm: float, wheel_speed_rad_s: float,
     if abs(w) >= params.max_speed_rad_s and torque * w > 0.0:
         return 0.0
     return torque
+
+
+def wheel_torque_within_headroom_nm(torque_nm: float, wheel_speed_rad_s: float,
+                                    params: ReactionWheelParams, rotor_axial_kgm2: float,
+                                    j_xx_kgm2: float, hold_s: float) -> float:
+    """A motor torque on the rotor [N m], cut so that a hold of ``hold_s`` [s] stops at the
+    speed limit instead of overshooting it.
+
+    Relative to the bus, the rotor accelerates at tau (1/J_a + 1/(J_xx - J_a)), J_a the
+    rotor's axial inertia and J_xx the spacecraft's about the wheel axis, so the most
+    torque that keeps |w| <= max speed after the hold is headroom J_a (1 - J_a/J_xx) / T.
+    """
+    headroom = params.max_speed_rad_s - wheel_speed_rad_s * math.copysign(1.0, torque_nm)
+    if headroom <= 1e-12 * params.max_speed_rad_s:  # at the limit, to rounding
+        return 0.0
+    ja = rotor_axial_kgm2
+    limit = headroom * ja * (1 - ja / j_xx_kgm2) / hold_s
+    return math.copysign(min(abs(torque_nm), limit), torque_nm)
 
 
 def wheel_friction_torque_nm(wheel_speed_rad_s: float, params: ReactionWheelParams) -> float:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -77,8 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_cmd_run)
 
     batch = sub.add_parser("batch", help="fly a sweep or Monte Carlo batch of runs in parallel")
-    batch.add_argument("sweep", help="a shipped sweep name (detumble-mc, spin-mc) or a sweep .toml file "
-                                     "(format: aosat_mj/batch.py)")
+    batch.add_argument("sweep", help="a shipped sweep name (detumble-mc, spin-mc, payload-envelope) or a "
+                                     "sweep .toml file (format: aosat_mj/batch/sweep.py)")
     batch.add_argument("--out", required=True, metavar="DIR",
                        help="write batch.json, runs/run_NNNNNN.json and results.parquet here")
     batch.add_argument("--workers", type=int, default=None, metavar="N",
@@ -97,9 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     batch.set_defaults(func=_cmd_batch)
 
-    from aosat_mj.report import add_report_parser
-
-    add_report_parser(sub, _Parser)
+    report = sub.add_parser("report", help="statistics of a batch: percentiles, requirement "
+                                           "probabilities, worst cases, figures")
+    report.add_argument("directory", metavar="DIR", help="a batch folder (batch.json, results.parquet)")
+    report.add_argument("--out", default=None, metavar="OUT",
+                        help="write report.md, report.json and report_*.png here (default: DIR)")
+    report.add_argument("--quiet", action="store_true", help="write the files only; print nothing")
+    report.set_defaults(func=_cmd_report)
 
     scenarios = sub.add_parser("scenarios", help="list the shipped scenarios")
     scenarios.set_defaults(func=_cmd_scenarios)
@@ -211,27 +216,10 @@ def _info_text(r: dict) -> str:
 # --------------------------------------------------------------------------
 
 
-def rerun_geometry(aosat) -> dict:
-    """Static body-axes geometry for the Rerun writer."""
-    from aosat_mj.config import MODES
-
-    return {
-        "bus_size_m": [0.10, 0.10, 0.34],
-        "chamber_min_body_m": aosat.chamber.min_body_m.tolist(),
-        "chamber_max_body_m": aosat.chamber.max_body_m.tolist(),
-        "wheel_pos_body_m": aosat.model.body_pos[aosat.rotor_body_id].tolist(),
-        "wheel_radius_m": 0.02,
-        "wheel_axis_body": [1.0, 0.0, 0.0],
-        "mode_names": list(MODES),
-    }
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from aosat_mj import recording
     from aosat_mj.config import load_scenario
-    from aosat_mj.simulator import Simulator
+    from aosat_mj.run import fly
 
     scenario = load_scenario(args.scenario, args.overrides, duration_s=args.duration, seed=args.seed)
     if args.rerun and not args.rerun.endswith(".rrd"):
@@ -239,27 +227,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = recording.check_output_dir(args.out) if args.out else None
     if args.rerun:
         recording.check_output_dir(Path(args.rerun).parent)
-
-    sim = Simulator(scenario)
-    result = sim.run(progress=not args.quiet)
-    summary = result.summary
-    if out is not None:
-        meta = {"summary": summary, "scenario": scenario.to_dict()}
-        if args.format == "parquet":
-            recording.write_parquet(out / "records.parquet", result.records, meta)
-        else:
-            recording.write_npz(out / "records.npz", result.records)
-        recording.write_json(out / "scenario.json", scenario.to_dict())
-        recording.write_json(out / "summary.json", summary)
-    if args.rerun:
-        from aosat_mj.rerun_writer import write_rrd
-
-        write_rrd(args.rerun, result.records, rerun_geometry(sim.aosat),
-                  recording_name=f"{scenario.scenario.name} seed {scenario.scenario.seed}")
+    summary = fly(scenario, out_dir=out, rrd=args.rerun, records_format=args.format, progress=not args.quiet)
     if not args.quiet:
         print(_run_line(summary))
-    if result.error:
-        raise SimulationError(result.error + " (records up to then were kept)")
+    if summary["error"]:
+        raise SimulationError(summary["error"] + " (records up to then were kept)")
     return 0
 
 
@@ -279,6 +251,12 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(batch_line(stats))
     return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from aosat_mj.report import report_command
+
+    return report_command(args.directory, args.out, args.quiet)
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:

@@ -19,6 +19,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from aosat_mj import constants
 from aosat_mj.actuators import ReactionWheelParams
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
@@ -29,8 +30,6 @@ from controllers.laws import (
     SpinGains,
 )
 from controllers.mode_manager import MODES, ModeManager, ModeManagerParams
-
-
 
 
 def _positive(name: str, value: float, unit: str) -> None:
@@ -55,11 +54,11 @@ class ScenarioSection:
 
 @dataclass(frozen=True)
 class OrbitSection:
-    """Keplerian orbit at the epoch (PHYSICS.md section 3): ISS-like by default."""
+    """Keplerian orbit at the epoch (docs/physics.md section 3): ISS-like by default."""
 
-    altitude_km: float = 400.0  # [km] of the semi-major axis above the equatorial radius
+    altitude_km: float = constants.ISS_ALTITUDE_KM  # [km] of the semi-major axis above the equatorial radius
     eccentricity: float = 0.0
-    inclination_deg: float = 51.6  # [deg]
+    inclination_deg: float = constants.ISS_INCLINATION_DEG  # [deg]
     raan_deg: float = 0.0  # [deg]
     arg_perigee_deg: float = 0.0  # [deg]
     arg_latitude_deg: float = 0.0  # [deg] at the epoch (mean anomaly + argument of perigee)
@@ -177,7 +176,7 @@ class RegolithSection:
     # [m] body axes, for "lumped": where the point mass sits; by default the stowed
     # block's centroid (Table 2: z = +14 cm)
     position_body_m: tuple[float, float, float] = (0.0, 0.0, 0.14)
-    count: int = 200  # loose particles ("super-particles", PHYSICS.md section 9)
+    count: int = 200  # loose particles ("super-particles", docs/physics.md section 9)
     radius_m: float | None = None  # [m] mean radius; none: from the grain density
     radius_spread: float = 0.2  # [-] relative half-width of the radius distribution
     grain_density_kg_m3: float = 3300.0  # [kg/m^3] ordinary chondrite
@@ -212,9 +211,9 @@ class RegolithSection:
 
 @dataclass(frozen=True)
 class MagnetorquerSection:
-    """Three orthogonal coils along the body axes (PHYSICS.md section 6)."""
+    """Three orthogonal coils along the body axes (docs/physics.md section 6)."""
 
-    max_dipole_am2: float = 0.2  # [A m^2] per axis, typical 3U (the paper gives none)
+    max_dipole_am2: float = constants.MAX_DIPOLE_AM2  # [A m^2] per axis, typical 3U (the paper gives none)
 
     def __post_init__(self):
         _positive("magnetorquer.max_dipole_am2", self.max_dipole_am2, "A m^2")
@@ -222,7 +221,7 @@ class MagnetorquerSection:
 
 @dataclass(frozen=True)
 class DisturbancesSection:
-    """External torques, each switchable (PHYSICS.md section 5)."""
+    """External torques, each switchable (docs/physics.md section 5)."""
 
     gravity_gradient: bool = True
     drag: bool = True
@@ -242,13 +241,50 @@ class DisturbancesSection:
 
 
 @dataclass(frozen=True)
+class FlightSection:
+    """What the flight software assumes: the nominal design and the planned orbit.
+
+    Separate from the truth it approximates ([orbit], [magnetorquer],
+    [reaction_wheel], the MJCF model): a dispersion of the true inertia or
+    orbit does not retune the flight software, a change here does, on purpose.
+    The composition root (aosat_mj.flight_software) derives from it the gains
+    that the scenario does not give: ``bdot.k`` (Avanzini and Giulietti's
+    closed form, from the orbit, the geomagnetic inclination and J_min),
+    ``spin.inertia_xx_kgm2`` and ``despin.inertia_xx_kgm2`` (J_xx) and
+    ``bdot_bang_bang.max_dipole_am2``; the mode manager's wheel fail-safes
+    take ``wheel_max_speed_rpm``. Defaults: the nominal design
+    (aosat_mj.constants).
+    """
+
+    altitude_km: float = constants.ISS_ALTITUDE_KM  # [km] circular orbit the B-dot gain assumes
+    inclination_deg: float = constants.ISS_INCLINATION_DEG  # [deg] its inclination to the equator
+    j_min_kgm2: float = constants.AOSAT1_J_MIN_KGM2  # [kg m^2] minimum principal moment (B-dot gain)
+    j_xx_kgm2: float = constants.AOSAT1_J_XX_KGM2  # [kg m^2] about the spin axis (ramp feed-forward)
+    max_dipole_am2: float = constants.MAX_DIPOLE_AM2  # [A m^2] per coil, the limit the laws assume
+    wheel_max_speed_rpm: float = constants.WHEEL_MAX_SPEED_RPM  # [rpm] the wheel fail-safes' top speed
+
+    def __post_init__(self):
+        _require(self.altitude_km > 100 and math.isfinite(self.altitude_km), "flight.altitude_km",
+                 self.altitude_km, "an altitude > 100 km")
+        # The B-dot gain takes the inclination plus the dipole's tilt, at most 180 deg.
+        tilt_deg = math.degrees(constants.GEOMAGNETIC_DIPOLE_TILT_2025_RAD)
+        _require(0 <= self.inclination_deg <= 180 - tilt_deg, "flight.inclination_deg",
+                 self.inclination_deg, f"an inclination in [0, {180 - tilt_deg:.2f}] deg (with the "
+                 f"geomagnetic dipole's {tilt_deg:.2f} deg tilt, at most 180 deg)")
+        _positive("flight.j_min_kgm2", self.j_min_kgm2, "kg m^2")
+        _positive("flight.j_xx_kgm2", self.j_xx_kgm2, "kg m^2")
+        _positive("flight.max_dipole_am2", self.max_dipole_am2, "A m^2")
+        _positive("flight.wheel_max_speed_rpm", self.wheel_max_speed_rpm, "rpm")
+
+
+@dataclass(frozen=True)
 class ControllerSection:
     """What flies.
 
     ``acs``: the flight software, the mode manager with the law of each mode
     (gains in [detumble], [bdot], [bdot_bang_bang], [nominal], [spin], [despin],
-    thresholds in [mode_manager]); ``off``: actuators off; ``constant``: fixed
-    commands.
+    thresholds in [mode_manager], what it assumes of the spacecraft in [flight]);
+    ``off``: actuators off; ``constant``: fixed commands.
     """
 
     type: str = "off"
@@ -306,6 +342,7 @@ class Scenario:
     magnetometer: MagnetometerParams = field(default_factory=MagnetometerParams)
     sun_sensor: SunSensorParams = field(default_factory=SunSensorParams)
     controller: ControllerSection = field(default_factory=ControllerSection)
+    flight: FlightSection = field(default_factory=FlightSection)
     detumble: DetumblePDGains = field(default_factory=DetumblePDGains)
     bdot: BdotGains = field(default_factory=BdotGains)
     bdot_bang_bang: BangBangBdotGains = field(default_factory=BangBangBdotGains)
@@ -339,23 +376,20 @@ class Scenario:
                                                            if e.action == "mode"])
         except ValueError as exc:
             raise ConfigError(f"events: {exc}") from None
-        # One spin target and one wheel limit: the manager's must be the law's and the wheel's.
-        for (a, va), (b, vb) in (
-                (("spin.spin_rate_rpm", self.spin.spin_rate_rpm),
-                 ("mode_manager.spin_rate_rpm", self.mode_manager.spin_rate_rpm)),
-                (("reaction_wheel.max_speed_rpm", self.reaction_wheel.max_speed_rpm),
-                 ("mode_manager.wheel_max_speed_rpm", self.mode_manager.wheel_max_speed_rpm))):
-            if va != vb:
-                raise ConfigError(f"{a} = {va!r} contradicts {b} = {vb!r}: set the first only")
+        # Build the flight software once, so that what only it checks (the derived gains,
+        # the mode manager's spin target) fails here, as a ConfigError.
+        from aosat_mj.flight_software import build_flight_software
+
+        try:
+            build_flight_software(self)
+        except ValueError as exc:
+            raise ConfigError(" ".join(str(exc).split())) from None
 
     def to_dict(self) -> dict:
         """Plain nested dict (TOML/JSON-able), the inverse of ``scenario_from_dict``."""
         out = dataclasses.asdict(self)
         out["events"] = [dataclasses.asdict(e) for e in self.events]
         return out
-
-    def replace(self, **sections) -> Scenario:
-        return dataclasses.replace(self, **sections)
 
 
 _SECTIONS = {f.name: f for f in dataclasses.fields(Scenario) if f.name != "events"}
@@ -381,7 +415,9 @@ def _coerce(path: str, value: Any, default: Any) -> Any:
     if isinstance(default, str):
         _require(isinstance(value, str), path, value, "a string")
         return value
-    if default is None:  # an optional number, e.g. mode_manager.spin_max_duration_s
+    if default is None:  # an optional number, e.g. mode_manager.spin_max_duration_s or bdot.k
+        if value is None:  # JSON's null (scenario.json): not given
+            return None
         _require(isinstance(value, (int, float)) and not isinstance(value, bool), path, value,
                  "a number")
         return float(value)
@@ -425,20 +461,8 @@ def _event_from_dict(i: int, table: Any) -> Event:
                  _coerce("events.value", table.get("value", ""), ""))
 
 
-_LINKED = (  # (source section, key) -> (dependent section, key), copied unless given
-    (("spin", "spin_rate_rpm"), ("mode_manager", "spin_rate_rpm")),
-    (("reaction_wheel", "max_speed_rpm"), ("mode_manager", "wheel_max_speed_rpm")),
-)
-
-
 def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
     """Validate a nested dict (a parsed TOML file) into a Scenario."""
-    data = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
-    for (src, key), (dst, dkey) in _LINKED:
-        if isinstance(data.get(src), dict) and key in data[src]:
-            target = data.setdefault(dst, {})
-            if isinstance(target, dict):
-                target.setdefault(dkey, data[src][key])
     sections = {}
     for name, table in data.items():
         if name == "events":
@@ -460,18 +484,9 @@ def builtin_scenarios() -> list[str]:
 
 def load_scenario_dict(name_or_path: str) -> dict:
     """Parse a shipped scenario by name, or a TOML file by path, into a dict."""
-    path = Path(name_or_path)
-    if path.suffix != ".toml":
-        path = scenarios_dir() / f"{name_or_path}.toml"
-        if not path.is_file():
-            raise ConfigError(f"scenario = {name_or_path!r} is not allowed: expected one of "
-                              + ", ".join(builtin_scenarios()) + " or a .toml file")
-    elif not path.is_file():
-        raise ConfigError(f"scenario = {name_or_path!r} is not allowed: expected an existing .toml file")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+    from aosat_mj.tomlfile import find_toml, read_toml
+
+    return read_toml(find_toml(name_or_path, "scenario", scenarios_dir()), "scenario")
 
 
 def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:

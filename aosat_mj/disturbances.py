@@ -24,13 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from aosat_mj.errors import ConfigError
-from aosat_mj.orbit import MU_EARTH_M3_S2
+from aosat_mj.constants import MU_EARTH_M3_S2, SOLAR_IRRADIANCE_W_M2, SPEED_OF_LIGHT_M_S
 from aosat_mj.rotations import cross3
 
-SPEED_OF_LIGHT_M_S = 299_792_458.0  # [m/s] exact, SI definition of the metre
-# [W/m^2] nominal total solar irradiance at 1 AU, IAU 2015 Resolution B3
-# (from Kopp and Lean 2011, 1360.8 +- 0.5 W/m^2).
-SOLAR_IRRADIANCE_W_M2 = 1361.0
 # [N/m^2] solar radiation pressure at 1 AU on an absorbing surface, 4.54e-6.
 # It varies by +-3.3 % over the year with (1 AU / d)^2; pass
 # pressure_n_m2 = SOLAR_PRESSURE_N_M2 * (AU / d)^2 where that matters.
@@ -224,14 +220,14 @@ class Facets:
         return self.areas_m2.shape[0]
 
 
-def box_facets(size_m=(0.10, 0.10, 0.34)) -> Facets:
+def box_facets(size_m) -> Facets:
     """The six faces of a box centred at the body origin, edges along the body axes.
 
     Parameters
     ----------
     size_m : sequence of 3 floats
-        Edge lengths along body x, y, z [m]. Default: the 3U bus, 10 x 10 x
-        34 cm with z the long axis (PHYSICS.md section 1).
+        Edge lengths along body x, y, z [m]; the 3U bus is 10 x 10 x 34 cm with
+        z the long axis (``AosatModel.bus_size_m`` reads it from the MJCF).
 
     Returns
     -------
@@ -442,3 +438,42 @@ def residual_dipole_torque_body_nm(m_res_body_am2, b_body_t) -> np.ndarray:
         Torque, body axes [N m].
     """
     return cross3(m_res_body_am2, b_body_t)
+
+
+class DisturbanceModels:
+    """The couples that drag, solar pressure and a residual dipole put on the bus, as configured.
+
+    ``params`` is the scenario's ``[disturbances]`` section (``gravity_gradient``,
+    ``drag``, ``srp`` switches and coefficients); ``facets`` the bus's outer
+    surface. The gravity gradient is not here: it depends on how the mass is
+    distributed, which the simulator knows.
+    """
+
+    def __init__(self, params, facets: Facets):
+        self.params = params
+        self.facets = facets
+        self._residual = any(params.residual_dipole_am2)
+
+    def couples_body_nm(self, v_rel_body_m_s, density_kg_m3: float, sun_body, in_eclipse: bool,
+                        b_body_t, com_body_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Drag, solar-pressure and residual-dipole torques about the centre of mass [N m, B].
+
+        Inputs in body axes: air-relative velocity [m/s], the Sun's unit direction, the
+        field [T] and the centre of mass from the bus origin [m]; density [kg/m^3].
+        Each is a zero vector when switched off (and solar pressure in eclipse).
+        """
+        p = self.params
+        drag = srp = res = _ZERO3
+        if p.drag:
+            _, drag = drag_force_torque_body(v_rel_body_m_s, density_kg_m3, self.facets, com_body_m,
+                                             cd=p.drag_cd)
+        if p.srp and not in_eclipse:
+            _, srp = srp_force_torque_body(sun_body, self.facets, com_body_m, specular=p.srp_specular,
+                                           diffuse=p.srp_diffuse, in_eclipse=in_eclipse)
+        if self._residual:
+            res = residual_dipole_torque_body_nm(p.residual_dipole_am2, b_body_t)
+        return drag, srp, res
+
+
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False

@@ -23,10 +23,11 @@ import math
 
 import numpy as np
 
-from aosat_mj.orbit import OMEGA_EARTH_RAD_S, R_EARTH_EQ_M
-
-AU_M = 149_597_870_700.0  # [m] astronomical unit, IAU 2012 Resolution B2
-JD_J2000 = 2451545.0  # [day] Julian date of J2000.0 (2000-01-01 12:00)
+from aosat_mj.constants import (
+    AU_M, IGRF14_EPOCH_YEAR, IGRF14_G10_NT, IGRF14_G11_NT, IGRF14_H11_NT, IGRF14_SV_G10_NT_YR,
+    IGRF14_SV_G11_NT_YR, IGRF14_SV_H11_NT_YR, IGRF14_VALID_UNTIL_YEAR, IGRF_REFERENCE_RADIUS_M,
+    JD_J2000, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M, SECONDS_PER_DAY,
+)
 _TWO_PI = 2.0 * math.pi
 
 # ---------------------------------------------------------------- time
@@ -81,7 +82,7 @@ def gmst_rad(jd_ut1):
     t = (np.asarray(jd_ut1, dtype=float) - JD_J2000) / 36525.0
     seconds = (67310.54841 + (876600.0 * 3600.0 + 8640184.812866) * t
                + 0.093104 * t**2 - 6.2e-6 * t**3)
-    return (np.mod(seconds, 86400.0) * (_TWO_PI / 86400.0))[()]
+    return (np.mod(seconds, SECONDS_PER_DAY) * (_TWO_PI / SECONDS_PER_DAY))[()]
 
 
 def rot_ecef_to_eci(theta_rad):
@@ -100,13 +101,10 @@ def rot_ecef_to_eci(theta_rad):
 
 # ---------------------------------------------------------------- geomagnetic field
 
-# IGRF-14 degree-1 Gauss coefficients (IAGA Working Group V-MOD, December 2024),
-# PHYSICS.md section 4.
-IGRF14_EPOCH_YEAR = 2025.0
-IGRF14_VALID_UNTIL_YEAR = 2030.0
-IGRF14_G10_G11_H11_NT = np.array([-29350.0, -1410.3, 4545.5])  # [nT]
-IGRF14_SV_G10_G11_H11_NT_YR = np.array([12.6, 10.0, -21.5])  # [nT/yr]
-IGRF_REFERENCE_RADIUS_M = 6371.2e3  # [m]
+# IGRF-14 degree-1 Gauss coefficients (aosat_mj.constants), as arrays.
+IGRF14_G10_G11_H11_NT = np.array([IGRF14_G10_NT, IGRF14_G11_NT, IGRF14_H11_NT])  # [nT]
+IGRF14_SV_G10_G11_H11_NT_YR = np.array([IGRF14_SV_G10_NT_YR, IGRF14_SV_G11_NT_YR,
+                                        IGRF14_SV_H11_NT_YR])  # [nT/yr]
 
 
 def _dipole_vector_t(decimal_year):
@@ -180,8 +178,8 @@ def magnetic_field_eci_t(r_eci_m, theta_gmst_rad, decimal_year):
     ----------
     r_eci_m : ndarray of shape (3,) or (N, 3)
         Position in ECI [m].
-    theta_gmst_rad : float
-        Greenwich sidereal angle [rad], one for all positions.
+    theta_gmst_rad : float or ndarray of shape (N,)
+        Greenwich sidereal angle [rad]: one for all positions, or one per row.
     decimal_year : float
         Time for the secular variation, 2025.0 to 2030.0.
 
@@ -190,10 +188,10 @@ def magnetic_field_eci_t(r_eci_m, theta_gmst_rad, decimal_year):
     ndarray, shape of ``r_eci_m``
         Field in ECI [T].
     """
-    rot = rot_ecef_to_eci(float(theta_gmst_rad))
-    # Row vectors: r_ecef = R^T r_eci is r_eci @ R, and b_eci = R b_ecef is b_ecef @ R^T.
-    r_ecef_m = np.asarray(r_eci_m, dtype=float) @ rot
-    return magnetic_field_ecef_t(r_ecef_m, decimal_year) @ rot.T
+    rot = rot_ecef_to_eci(theta_gmst_rad)  # (3, 3) or (N, 3, 3)
+    # r_ecef = R^T r_eci and b_eci = R b_ecef, row by row.
+    r_ecef_m = np.einsum("...ji,...j->...i", rot, np.asarray(r_eci_m, dtype=float))
+    return np.einsum("...ij,...j->...i", rot, magnetic_field_ecef_t(r_ecef_m, decimal_year))
 
 
 # ---------------------------------------------------------------- Sun and shadow

@@ -16,3 +16,9 @@ def require(ok: bool, field_name: str, value: object, allowed: str) -> None:
     """Raise ConfigError "FIELD = VALUE is not allowed: expected ALLOWED" unless ``ok``."""
     if not ok:
         raise ConfigError(f"{field_name} = {value!r} is not allowed: expected {allowed}")
+
+
+def one_line(error: BaseException | str) -> str:
+    """An exception's message (or a text) on one line: white space folded, never empty."""
+    text = " ".join(str(error).split())
+    return text or (type(error).__name__ if isinstance(error, BaseException) else "")

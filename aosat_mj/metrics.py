@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-RATE_LIMIT_RAD_S = 0.01  # Table 1 req. 3 (and the de-spin target)
-CONE_HALF_ANGLE_DEG = 5.0  # Table 1 req. 4
-SPIN_TOLERANCE = 0.02  # within 2 % of the target (issue 4)
+# The requirements of the paper's Table 1, defined here once.
+RATE_LIMIT_RAD_S = 0.01  # req. 3: de-tumbled below 0.01 rad/s (also the de-spin target)
+DETUMBLE_LIMIT_ORBITS = 6.0  # req. 3: ... within 6 orbits
+CONE_HALF_ANGLE_DEG = 5.0  # req. 4: body z within 5 deg of its target
+SPIN_TOLERANCE = 0.02  # req. 5: the spin held within 2 % of its target
+SETTLE_LIMIT_S = 60.0  # req. 6: the spin steady within 1 minute
 
 
 def first_time_for_good(t_s: np.ndarray, ok: np.ndarray) -> float | None:
@@ -43,7 +46,7 @@ def mode_intervals(mode: np.ndarray, index: int) -> list[tuple[int, int]]:
 
 def requirement_metrics(records: dict, modes: tuple[str, ...], orbit_period_s: float,
                         spin_rate_rpm: float) -> dict:
-    """The issue-4 summary metrics from a run's records.
+    """The summary metrics of Table 1, requirements 3-6, from a run's records.
 
     Parameters
     ----------
@@ -118,7 +121,7 @@ def _max_or_none(values: np.ndarray) -> float | None:
 
 
 def spin_quality_metrics(records: dict, modes: tuple[str, ...], spin_settle_time_s: float | None) -> dict:
-    """How good a centrifuge the spin made, from the regolith ledger (issue 5).
+    """How good a centrifuge the spin made, from the regolith ledger.
 
     The held spin runs from ``spin_settle_time_s`` after the spin command to the
     end of the spin mode (from the end of the 60 s settle allowance of

@@ -168,6 +168,8 @@ class AosatModel:
     particle_radii_m: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,)
     regolith_body_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     model_path: Path | None = None  # the MJCF it was built from (None: the shipped one)
+    bus_size_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # outer box of the bus, body axes
+    wheel_radius_m: float = 0.0  # rotor rim radius
 
     @property
     def wheel_inertia_kgm2(self) -> float:
@@ -296,7 +298,25 @@ def build_model(regolith: Regolith = StowedRegolith(), model_path: str | Path | 
         particle_radii_m=radii,
         regolith_body_ids=regolith_ids,
         model_path=None if model_path is None else Path(model_path),
+        bus_size_m=_bus_size_m(model, bus, {rotor, *regolith_ids.tolist()}),
+        wheel_radius_m=float(model.geom("rw_rim").size[0]),  # a cylinder: size[0] is its radius
     )
+
+
+def _bus_size_m(model: mujoco.MjModel, bus_body_id: int, exclude: set[int]) -> tuple[float, float, float]:
+    """Outer size of the bus (x, y, z) [m]: the box around every geom of the bus's tree
+    but the rotor's and the regolith's, in the reference pose (body axes = world axes)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    root = model.body_rootid[bus_body_id]
+    geoms = [g for g in range(model.ngeom) if model.body_rootid[model.geom_bodyid[g]] == root
+             and model.geom_bodyid[g] not in exclude]
+    centre = data.geom_xpos[geoms] - data.xpos[bus_body_id]
+    rot = data.geom_xmat[geoms].reshape(-1, 3, 3)
+    half = np.einsum("kij,kj->ki", np.abs(rot), model.geom_aabb[geoms, 3:])
+    size = (centre + half).max(axis=0) - (centre - half).min(axis=0)
+    # The MJCF gives sizes to 0.1 mm: rounding to 1 um removes the sums' last bits.
+    return tuple(float(x) for x in np.round(size, 6))
 
 
 def particle_radii_m(bed: LooseRegolith) -> np.ndarray:
@@ -504,3 +524,15 @@ def inertia_envelope(mass_kg: float = 0.25, model_path: str | Path | None = None
     points = envelope_points_body_m(chamber)
     return [EnvelopePoint(p, mass_properties(build_model(LumpedRegolith(tuple(p), mass_kg), model_path)))
             for p in points]
+
+
+def rerun_geometry(aosat: AosatModel) -> dict:
+    """The static body-axes geometry a Rerun recording draws, read from the compiled model [m]."""
+    return {
+        "bus_size_m": list(aosat.bus_size_m),
+        "chamber_min_body_m": aosat.chamber.min_body_m.tolist(),
+        "chamber_max_body_m": aosat.chamber.max_body_m.tolist(),
+        "wheel_pos_body_m": aosat.model.body_pos[aosat.rotor_body_id].tolist(),
+        "wheel_radius_m": aosat.wheel_radius_m,
+        "wheel_axis_body": aosat.model.jnt_axis[aosat.model.joint("rw_hinge").id].tolist(),
+    }

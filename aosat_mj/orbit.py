@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-MU_EARTH_M3_S2 = 3.986004418e14  # [m^3/s^2] Earth GM, WGS 84
-R_EARTH_EQ_M = 6378.137e3  # [m] equatorial radius, WGS 84
-OMEGA_EARTH_RAD_S = 7.2921158553e-5  # [rad/s] Earth rotation rate, Vallado (2013)
+from aosat_mj.constants import (  # noqa: F401 (OMEGA_EARTH_RAD_S re-exported)
+    ISS_ALTITUDE_KM, ISS_INCLINATION_DEG, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M,
+)
 
 _TWO_PI = 2.0 * math.pi
 
@@ -50,8 +50,8 @@ class OrbitElements:
     @classmethod
     def circular(
         cls,
-        altitude_m: float = 400e3,
-        inclination_rad: float = math.radians(51.6),
+        altitude_m: float = ISS_ALTITUDE_KM * 1e3,
+        inclination_rad: float = math.radians(ISS_INCLINATION_DEG),
         raan_rad: float = 0.0,
         arg_latitude_rad: float = 0.0,
     ) -> OrbitElements:

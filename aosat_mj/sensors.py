@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aosat_mj.errors import require as _require
+from controllers.base import SensorReadings
 
 
 
@@ -302,3 +303,32 @@ class SunSensor:
             sx, sy, sz = sx / norm, sy / norm, sz / norm
         s = np.array((sx, sy, sz))
         return s, True
+
+
+class SensorSuite:
+    """The gyro, magnetometer and Sun sensor of a scenario, each with its own seeded stream.
+
+    The streams are spawned from the scenario's seed in a fixed order (gyro,
+    magnetometer, Sun sensor), so a run is a pure function of its seed.
+    """
+
+    def __init__(self, scenario, seed: int):
+        seeds = np.random.SeedSequence(seed).spawn(3)
+        self.gyro = Gyro(scenario.gyro, np.random.default_rng(seeds[0]))
+        self.magnetometer = Magnetometer(scenario.magnetometer, np.random.default_rng(seeds[1]))
+        self.sun_sensor = SunSensor(scenario.sun_sensor, np.random.default_rng(seeds[2]))
+
+    def read(self, *, t_s: float, omega_body_rad_s, b_body_t, sun_body, eclipse: bool,
+             wheel_speed_rad_s: float, dt_s: float, q_bo_wxyz, omega_oi_body_rad_s) -> SensorReadings:
+        """One control step's readings from the true body rate [rad/s], field [T] and Sun
+        direction (body axes); the attitude and orbit rate are passed through as given."""
+        sun_meas, sun_valid = self.sun_sensor.read(sun_body, eclipse)
+        return SensorReadings(
+            t_s=t_s,
+            omega_body_rad_s=self.gyro.read(omega_body_rad_s, dt_s),
+            b_body_t=self.magnetometer.read(b_body_t),
+            sun_body=sun_meas, sun_valid=sun_valid,
+            wheel_speed_rad_s=wheel_speed_rad_s,
+            q_bo_wxyz=q_bo_wxyz,
+            omega_oi_body_rad_s=omega_oi_body_rad_s,
+        )

@@ -8,11 +8,15 @@ scalar-first (w, x, y, z).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 import numpy as np
 
+# [rad/s] per rpm: 2 pi rad per 60 s. Defined here, with the flight software, which
+# imports nothing of aosat_mj; aosat_mj.constants re-exports it.
+RAD_S_PER_RPM = math.pi / 30.0
 
 class SensorReadings(NamedTuple):
     """One control step's measurements (immutable; a NamedTuple because one is made
@@ -65,14 +69,15 @@ class Controller(Protocol):
 
 _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
-_OFF = ActuatorCommand(dipole_body_am2=_ZERO3, wheel_torque_bus_nm=0.0)
+#: Zero dipole, zero wheel torque: the command of the actuators off.
+OFF_COMMAND = ActuatorCommand(dipole_body_am2=_ZERO3, wheel_torque_bus_nm=0.0)
 
 
 class OffController:
     """Actuators off, whatever the readings (also the safe mode's law)."""
 
     def __call__(self, readings: SensorReadings, mode: str) -> ActuatorCommand:
-        return _OFF
+        return OFF_COMMAND
 
 
 class ConstantController:

@@ -1,7 +1,7 @@
 """The ACS mode manager: which control mode flies, when, and why.
 
 A state machine over the paper's modes (concept of operations, Fig. 3, and
-PHYSICS.md section 7), plus ``off`` for the unpowered flight after
+docs/physics.md section 7), plus ``off`` for the unpowered flight after
 deployment. The simulator calls :meth:`ModeManager.update` once per control
 step with the latest :class:`~controllers.base.SensorReadings`; the
 scenario's timeline (or the ground) calls :meth:`ModeManager.command`.
@@ -45,7 +45,7 @@ Automatic transitions (``AUTOMATIC_TRANSITIONS``), applied by ``update``:
 
 Nominal, safe and off have no automatic exit other than that fault path.
 
-The fail-safes and the regolith ledger: the simulator's ledger (issue 5)
+The fail-safes and the regolith ledger: the simulator's ledger
 records the true coning of the spin, the wheel speed margin and the bed's
 shifting inertia every control step. The flight software cannot see the
 ledger; its fail-safes act on the same quantities as the spacecraft senses
@@ -69,8 +69,15 @@ Note Jxx exceeds Jyy by only 0.2 %: a loose bed that shifts 0.25 kg can make
 body x the intermediate axis, about which a spin is unstable, which is
 what the coning and divergence fail-safes are for.
 
-Sources: the paper (reference/aosat1_acs_paper.md: ConOps, Table 1,
-mode descriptions), PHYSICS.md sections 6, 7 and 9.
+The spin target and the wheel's top speed are not parameters of the manager
+but arguments: the first is the spin law's target, the second what the flight
+software knows of the wheel, each set in one place of the scenario
+(``spin.spin_rate_rpm``, ``flight.wheel_max_speed_rpm``) and handed over by
+aosat_mj.flight_software.
+
+Sources: the paper (Nallapu, Shah, Asphaug and Thangavelautham, "Attitude
+Control of the Asteroid Origins Satellite 1 (AOSAT 1)": ConOps, Table 1, mode
+descriptions), docs/physics.md sections 6, 7 and 9.
 """
 
 from __future__ import annotations
@@ -82,7 +89,7 @@ from typing import Iterable
 
 import numpy as np
 
-from controllers.base import SensorReadings
+from controllers.base import RAD_S_PER_RPM, SensorReadings
 
 MODES = ("off", "detumble", "nominal", "spin", "despin", "safe")
 
@@ -106,7 +113,6 @@ AUTOMATIC_TRANSITIONS: dict[str, tuple[str, ...]] = {
     "safe": (),
 }
 
-_RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 # [s] slack on time comparisons: the simulator's t = k * dt carries rounding
 # of order 1e-16 t (1e-10 s after 10 days); the control period is 0.01-0.1 s.
 _T_TOL_S = 1e-6
@@ -132,7 +138,8 @@ def _is_time(t) -> bool:
             and not isinstance(t, (bool, np.bool_)) and math.isfinite(t))
 
 
-def _number(name: str, value, ok, allowed: str, optional: bool = False) -> None:
+def _number(name: str, value, ok, allowed: str, optional: bool = False,
+            section: str = "mode_manager") -> None:
     """Check one parameter: a real, finite number for which ok(value) holds."""
     if optional and value is None:
         return
@@ -140,7 +147,7 @@ def _number(name: str, value, ok, allowed: str, optional: bool = False) -> None:
             and not isinstance(value, (bool, np.bool_))
             and math.isfinite(value) and ok(value))
     if not good:
-        raise ValueError(f"mode_manager.{name} = {value!r} is not allowed: expected {allowed}")
+        raise ValueError(f"{section}.{name} = {value!r} is not allowed: expected {allowed}")
 
 
 @dataclass(frozen=True)
@@ -168,10 +175,7 @@ class ModeManagerParams:
     # and the whole de-spin still fits Table 1 req. 6's minute.
     despin_hold_s: float = 30.0
 
-    # --- spin
-    # [rpm] the spin law's omega_d about body +x (Table 1 req. 5). Must match
-    # the target the spin controller flies.
-    spin_rate_rpm: float = 1.0
+    # --- spin (the target omega_d about body +x is the spin law's: ModeManager's argument)
     # [s] spin -> despin after this long in spin, reason "timer"; None: no
     # timer (the paper's experiments last 1-3 h: 3600-10800 s).
     spin_max_duration_s: float | None = None
@@ -179,10 +183,7 @@ class ModeManagerParams:
     # before its first sample: Table 1 req. 6 allows a minute to reach steady state.
     spin_settle_grace_s: float = 60.0
 
-    # --- wheel margin
-    # [rpm] RWP015 class (PHYSICS.md section 6): no more torque in the spin's
-    # direction at this speed.
-    wheel_max_speed_rpm: float = 6000.0
+    # --- wheel margin (the top speed is what the flight software knows: ModeManager's argument)
     # [-] spin -> despin above this fraction of the maximum speed: with
     # 5 % left (300 rpm = 7e-4 N m s) the wheel can no longer hold the spin
     # against a disturbance nor control it. A 1 rpm spin from rest needs
@@ -239,9 +240,7 @@ class ModeManagerParams:
             "detumble_hold_s": nonneg,
             "despin_exit_rate_rad_s": pos,
             "despin_hold_s": nonneg,
-            "spin_rate_rpm": pos,
             "spin_settle_grace_s": nonneg,
-            "wheel_max_speed_rpm": pos,
             "wheel_speed_limit_fraction": fraction,
             "despin_wheel_rise_rpm": nonneg,
             "max_coning_deg": (lambda v: 0 < v < 180, "an angle in (0, 180) deg"),
@@ -290,6 +289,12 @@ class ModeManager:
     initial_mode
         Mode in force before the first step (any of ``MODES``): the paper's
         ConOps begins in de-tumble at power-up.
+    spin_rate_rpm
+        The spin law's target omega_d about body +x [rpm], > 0: the coning and
+        divergence checks are relative to it.
+    wheel_max_speed_rpm
+        The wheel's top speed as the flight software knows it [rpm], > 0: the
+        wheel fail-safes trip at ``wheel_speed_limit_fraction`` of it.
 
     Attributes
     ----------
@@ -300,21 +305,28 @@ class ModeManager:
         entered) and ``"reason"`` starts with ``"refused: "``.
     """
 
-    def __init__(self, params: ModeManagerParams | None = None, initial_mode: str = "detumble"):
+    def __init__(self, params: ModeManagerParams | None = None, initial_mode: str = "detumble", *,
+                 spin_rate_rpm: float, wheel_max_speed_rpm: float):
         if params is None:
             params = ModeManagerParams()
         if not isinstance(params, ModeManagerParams):
             raise ValueError(f"mode_manager.params = {params!r} is not allowed: "
                              "expected a ModeManagerParams")
+        _number("spin_rate_rpm", spin_rate_rpm, lambda v: v > 0, "a spin target > 0 rpm (finite)",
+                section="spin")
+        _number("wheel_max_speed_rpm", wheel_max_speed_rpm, lambda v: v > 0,
+                "a speed > 0 rpm (finite)", section="flight")
         self.params = params
+        self.spin_rate_rpm = float(spin_rate_rpm)
+        self.wheel_max_speed_rpm = float(wheel_max_speed_rpm)
         self._mode = _check_mode(initial_mode, "mode_manager.initial_mode")
         self.transitions: list[dict] = []
         self.refused: list[dict] = []
         p = params
         # Derived constants, once: update() uses plain floats.
-        self._spin_target = p.spin_rate_rpm * _RPM_TO_RAD_S  # [rad/s]
-        self._wheel_limit = p.wheel_speed_limit_fraction * p.wheel_max_speed_rpm * _RPM_TO_RAD_S
-        self._wheel_rise = p.despin_wheel_rise_rpm * _RPM_TO_RAD_S  # [rad/s]
+        self._spin_target = spin_rate_rpm * RAD_S_PER_RPM  # [rad/s]
+        self._wheel_limit = p.wheel_speed_limit_fraction * wheel_max_speed_rpm * RAD_S_PER_RPM
+        self._wheel_rise = p.despin_wheel_rise_rpm * RAD_S_PER_RPM  # [rad/s]
         self._coning_min_rate = p.coning_min_rate_fraction * self._spin_target  # [rad/s]
         self._max_coning = math.radians(p.max_coning_deg)  # [rad]
         self._div_floor = p.divergence_floor_fraction * self._spin_target  # [rad/s]
@@ -328,11 +340,6 @@ class ModeManager:
     def mode(self) -> str:
         """The mode in force."""
         return self._mode
-
-    @property
-    def mode_index(self) -> int:
-        """Index of the mode in ``MODES`` (what the simulator records)."""
-        return MODES.index(self._mode)
 
     def command(self, mode: str, t_s: float, reason: str = "commanded") -> bool:
         """A commanded transition (scenario timeline, ground).
@@ -498,9 +505,9 @@ class ModeManager:
         p = self.params
         x, y, z = w[0] - o[0], w[1] - o[1], w[2] - o[2]
         if abs(wheel) > self._wheel_limit:
-            self._enter("despin", t, f"fail-safe: wheel speed {abs(wheel) / _RPM_TO_RAD_S:.0f} rpm "
+            self._enter("despin", t, f"fail-safe: wheel speed {abs(wheel) / RAD_S_PER_RPM:.0f} rpm "
                                      f"above {100 * p.wheel_speed_limit_fraction:g} % of "
-                                     f"{p.wheel_max_speed_rpm:g} rpm")
+                                     f"{self.wheel_max_speed_rpm:g} rpm")
             return
         transverse = math.sqrt(y * y + z * z)
         # Coning is a property of a held spin: during the settle grace (req. 6's minute)
@@ -535,10 +542,10 @@ class ModeManager:
         if speed < self._wheel_min:
             self._wheel_min = speed
         if speed > self._wheel_limit and speed > self._wheel_min + self._wheel_rise:
-            self._enter("safe", t, f"fail-safe: wheel speed {speed / _RPM_TO_RAD_S:.0f} rpm above "
+            self._enter("safe", t, f"fail-safe: wheel speed {speed / RAD_S_PER_RPM:.0f} rpm above "
                                    f"{100 * p.wheel_speed_limit_fraction:g} % of "
-                                   f"{p.wheel_max_speed_rpm:g} rpm and rising during despin "
-                                   f"(from {self._wheel_min / _RPM_TO_RAD_S:.0f} rpm)")
+                                   f"{self.wheel_max_speed_rpm:g} rpm and rising during despin "
+                                   f"(from {self._wheel_min / RAD_S_PER_RPM:.0f} rpm)")
             return
         x, y, z = w[0] - o[0], w[1] - o[1], w[2] - o[2]
         reason = self._divergence(t, math.sqrt(x * x + y * y + z * z))

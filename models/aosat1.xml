@@ -1,6 +1,6 @@
 <!--
-  AOSAT-1, a 3U CubeSat centrifuge laboratory (Nallapu et al., "Attitude control
-  of the Asteroid Origins Satellite 1"; ../shared/reference/aosat1_acs_paper.md).
+  AOSAT-1, a 3U CubeSat centrifuge laboratory (Nallapu, Shah, Asphaug and
+  Thangavelautham, "Attitude Control of the Asteroid Origins Satellite 1 (AOSAT 1)").
 
   Frame: the bus body frame B is the paper's geometric frame G. Origin at the
   geometric centre of the 34 x 10 x 10 cm bus, z along the long axis toward the
@@ -15,7 +15,7 @@
 
   The world is ECI axes with its origin at the system centre of mass. There is
   no gravity: the orbit is propagated outside MuJoCo and only the tidal
-  (gravity-gradient) forces act here (../shared/PHYSICS.md section 2). The
+  (gravity-gradient) forces act here (docs/physics.md section 2). The
   gravity vector is used only as the carrier of the magnetorquer torque, and
   every body's weight is compensated exactly (see the panels below).
 
@@ -27,18 +27,18 @@
   <compiler angle="radian" autolimits="true" inertiafromgeom="auto"/>
 
   <!-- Integrator and timestep are set per run by the simulator. RK4: MuJoCo's
-       Euler and implicit integrators diverge on a 35 rpm free tumble (README,
-       "Integrator and timestep"). Gravity is zero except as the carrier of the
-       magnetorquer couples (see the panels below). -->
+       Euler and implicit integrators diverge on a 35 rpm free tumble
+       (docs/physics.md section 10; README, "Integrator and timestep"). Gravity is
+       zero except as the carrier of the magnetorquer couples (see the panels below). -->
   <option timestep="0.01" integrator="RK4" gravity="0 0 0" density="0" viscosity="0"/>
 
   <custom>
-    <!-- Blue Canyon RWP015 class wheel: 0.015 N m s at 6000 rpm (PHYSICS.md section 6). -->
+    <!-- Blue Canyon RWP015 class wheel: 0.015 N m s at 6000 rpm (docs/physics.md section 6). -->
     <numeric name="rw_max_speed_rpm" data="6000"/>
     <numeric name="rw_momentum_capacity_nms" data="0.015"/>
     <!-- Regolith mass [kg], Table 2. -->
     <numeric name="regolith_mass_kg" data="0.25"/>
-    <!-- Chamber inner volume [m], PHYSICS.md section 1: x, y in [-4.5, 4.5] cm, z in [-5, 15] cm. -->
+    <!-- Chamber inner volume [m], docs/physics.md section 1: x, y in [-4.5, 4.5] cm, z in [-5, 15] cm. -->
     <numeric name="chamber_inner_min_m" data="-0.045 -0.045 -0.05"/>
     <numeric name="chamber_inner_max_m" data="0.045 0.045 0.15"/>
   </custom>
@@ -118,7 +118,7 @@
       <!-- Camera, 0.21 kg at z = -2.5 cm (Table 2): 4 x 4 x 5 cm, spanning z = -5..0 cm at
            the chamber's -z end and looking along +z. Table 2 puts its centroid inside the
            chamber's inner volume, so it carries mass but is non-colliding: it must not
-           block the particles (PHYSICS.md section 1). -->
+           block the particles (docs/physics.md section 1). -->
       <geom name="camera" class="part" pos="0 0 -0.025" size="0.02 0.02 0.025" mass="0.21" rgba="0.2 0.2 0.2 1"/>
 
       <!-- Reaction-wheel housing (stator, motor, electronics): 0.06 of the wheel's 0.12 kg
@@ -133,7 +133,7 @@
 
       <body name="payload_chamber" pos="0 0 0.05" gravcomp="1">
         <!-- Payload chamber walls, 0.52 kg with centroid at z = +5 cm (Table 2). Inner volume
-             x, y in [-4.5, 4.5] cm, z in [-5, 15] cm in B (PHYSICS.md section 1), i.e.
+             x, y in [-4.5, 4.5] cm, z in [-5, 15] cm in B (docs/physics.md section 1), i.e.
              +-4.5, +-4.5, +-10 cm about this body. 2 mm walls: relative to the bus the grains
              move a few cm/s at most (3.8 cm/s peak in a 4 rpm spin-up), 0.4 mm per 10 ms
              contact step, far less than a wall or a grain radius (2-4 mm).
@@ -149,14 +149,14 @@
 
       <body name="regolith_stowed" pos="0 0 0.14" gravcomp="1">
         <!-- Stowed regolith, 0.25 kg (Table 2) as a compact 9 x 9 x 2 cm block at the chamber's
-             +z end, centre z = +14 cm (PHYSICS.md section 1). aosat_mj.model replaces it
+             +z end, centre z = +14 cm (docs/physics.md section 1). aosat_mj.model replaces it
              with loose particles or a point mass. -->
         <geom name="regolith_block" class="part" size="0.045 0.045 0.01" mass="0.25" rgba="0.45 0.35 0.25 1"/>
       </body>
 
       <body name="rw_rotor" pos="0 0 -0.12" gravcomp="1">
         <!-- Rotor: the other 0.06 kg of the wheel. Axial inertia 2.39e-5 kg m^2 =
-             0.015 N m s / (6000 rpm = 628.3 rad/s) (PHYSICS.md section 6); as a thin
+             0.015 N m s / (6000 rpm = 628.3 rad/s) (docs/physics.md section 6); as a thin
              ring m r^2 that is r = 2.0 cm, whose transverse inertia is m r^2 / 2. -->
         <inertial pos="0 0 0" mass="0.06" diaginertia="2.39e-5 1.195e-5 1.195e-5"/>
         <joint name="rw_hinge" type="hinge" axis="1 0 0"/>
@@ -170,7 +170,7 @@
   </worldbody>
 
   <actuator>
-    <!-- Wheel motor: torque on the rotor about body x, +-4 mN m (RWP015 class, PHYSICS.md
+    <!-- Wheel motor: torque on the rotor about body x, +-4 mN m (RWP015 class, docs/physics.md
          section 6). The bus feels the reaction, the paper's tau_rw = -ctrl (Eq. 17). -->
     <motor name="rw_motor" joint="rw_hinge" gear="1" ctrlrange="-0.004 0.004"/>
   </actuator>

@@ -164,9 +164,65 @@ BATCH_SWEEP = {
 }
 
 
-def bench_batch(repeats: int) -> dict:
-    from aosat_mj.batch import batch_throughput, fixed_cost
+def batch_throughput(sweep, workers: int, quick: bool = False) -> dict:
+    """Fly a sweep with ``workers`` local processes in a scratch folder; its throughput.
 
+    Returns ``{"workers", "n_runs", "execute_s" (pool start to last result),
+    "runs_per_s", "run_wall_s" (the runs' own wall times, summed),
+    "efficiency" (run_wall_s / (execute_s x workers)), "validate_s", "failed"}``.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from aosat_mj.batch import run_batch
+
+    with tempfile.TemporaryDirectory(prefix="aosat-mj-batch-") as tmp:
+        stats = run_batch(sweep, Path(tmp) / "out", workers=workers, quick=quick, progress=False,
+                          log=lambda line: None)
+    return {"workers": workers, "n_runs": stats["n_runs"], "execute_s": stats["execute_s"],
+            "runs_per_s": stats["n_runs"] / stats["execute_s"], "run_wall_s": stats["run_wall_s"],
+            "efficiency": stats["run_wall_s"] / (stats["execute_s"] * workers),
+            "validate_s": stats["validate_s"], "failed": stats["failed"] + stats["diverged"]}
+
+
+def _noop() -> float:
+    return time.perf_counter()
+
+
+def fixed_cost(particles: int = 100) -> dict:
+    """The per-run and per-worker fixed costs [s].
+
+    ``worker_start_s``: a one-worker pool's first task returning (process start
+    from the preloaded forkserver, the server's own start included);
+    ``construct_<case>_s``: ``Simulator(scenario)`` (model compile, sensors, the
+    initial state), median of 5, for the stowed tumble and for spin-loose with
+    ``particles`` loose particles (its release model is compiled up front).
+    """
+    import concurrent.futures as cf
+
+    from aosat_mj.batch.execution import mp_context
+
+    t = time.perf_counter()
+    with cf.ProcessPoolExecutor(max_workers=1, mp_context=mp_context()) as pool:
+        pool.submit(_noop).result()
+        first = time.perf_counter() - t
+        t = time.perf_counter()
+        pool.submit(_noop).result()
+        again = time.perf_counter() - t
+    out = {"worker_start_s": first, "task_roundtrip_s": again}
+    for case, name, overrides in (("tumble", "tumble", []),
+                                  (f"spin_loose_{particles}", "spin-loose", [f"regolith.count={particles}"])):
+        scenario = load_scenario(name, overrides)
+        times = []
+        for _ in range(5):
+            t = time.perf_counter()
+            Simulator(scenario)
+            times.append(time.perf_counter() - t)
+        out[f"construct_{case}_s"] = float(np.median(times))
+    return out
+
+
+def bench_batch(repeats: int) -> dict:
     rows = []
     for _ in range(repeats):  # interleaved, so that a noisy spell hits both alike
         one, two = batch_throughput(BATCH_SWEEP, 1), batch_throughput(BATCH_SWEEP, 2)

@@ -22,10 +22,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aosat_mj import batch
+from aosat_mj.batch import execution
 from aosat_mj.batch import flatten_summary, load_sweep, run_batch, run_one, run_seed, toml_literal
 from aosat_mj.cli import build_parser, main
 from aosat_mj.config import load_scenario
+from aosat_mj.flight_software import build_flight_software
 from aosat_mj.simulator import Simulator
 
 TIMING = {"wall_time_s", "real_time_factor"}  # the only summary values a rerun may change
@@ -384,8 +385,8 @@ def test_shipped_sweeps_resolve_in_full_and_quick():
         assert len(quick.runs) == 4 and quick.resolved["quick"]
     spin = load_sweep("spin-mc", quick=True).runs[0].scenario
     assert spin.regolith.count == 20
-    # The spin target carries the mode manager's with it (config._LINKED).
-    assert spin.mode_manager.spin_rate_rpm == spin.spin.spin_rate_rpm != 1.0
+    # The mode manager's spin target is the spin law's (aosat_mj.flight_software).
+    assert build_flight_software(spin).manager.spin_rate_rpm == spin.spin.spin_rate_rpm != 1.0
 
 
 def test_spin_mc_quick_runs_end_to_end(tmp_path, capsys):
@@ -430,7 +431,7 @@ def test_dask_executor_on_a_local_cluster_matches_the_process_pool(tmp_path):
 def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys, monkeypatch):
     pytest.importorskip("dask.distributed", reason="dask.distributed is an optional extra "
                                                    "(pip install 'aosat-mj[dask]'): Dask path not tested")
-    monkeypatch.setattr(batch, "DASK_CONNECT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(execution, "DASK_CONNECT_TIMEOUT_S", 2.0)
     sweep = write_sweep(tmp_path / "ok.toml", BASE)
     out = tmp_path / "out"
     assert main(["batch", str(sweep), "--out", str(out), "--executor", "dask",

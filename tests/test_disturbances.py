@@ -30,7 +30,7 @@ from aosat_mj.orbit import MU_EARTH_M3_S2, R_EARTH_EQ_M
 R_400_KM_M = R_EARTH_EQ_M + 400e3
 RHO_400_KM = 3.725e-12  # [kg/m^3] Vallado Table 8-4 at 400 km
 V_ORBIT_M_S = 7670.0  # [m/s] circular speed at 400 km, rounded
-BUS = box_facets()  # 3U: 0.10 x 0.10 x 0.34 m
+BUS = box_facets((0.10, 0.10, 0.34))  # 3U: 0.10 x 0.10 x 0.34 m
 A_X_M2 = 0.10 * 0.34  # [m^2] a +-x (or +-y) face
 HALF_LENGTH_M = 0.17  # [m] largest moment arm on the bus
 

@@ -109,7 +109,7 @@ def test_geomagnetic_north_pole_is_in_the_canadian_arctic():
 
 
 def test_secular_variation_is_applied_and_bounded():
-    # B0 in 2030 from g + 5 yr * SV, PHYSICS.md section 4; rounding only.
+    # B0 in 2030 from g + 5 yr * SV, docs/physics.md section 4; rounding only.
     g10, g11, h11 = -29350.0 + 5 * 12.6, -1410.3 + 5 * 10.0, 4545.5 - 5 * 21.5
     assert dipole_b0_t(2030.0) == pytest.approx(1e-9 * np.sqrt(g10**2 + g11**2 + h11**2),
                                                 rel=1e-14)
@@ -118,7 +118,7 @@ def test_secular_variation_is_applied_and_bounded():
 
 
 def test_field_magnitude_at_400_km_is_22_to_50_microtesla():
-    # PHYSICS.md section 4: "Expect 22-50 uT at 400 km"; the dipole gives
+    # docs/physics.md section 4: "Expect 22-50 uT at 400 km"; the dipole gives
     # B0 (a/r)^3 sqrt(1 + 3 sin^2(magnetic latitude)), 24.7 to 49.3 uT.
     lat, lon = np.meshgrid(np.deg2rad(np.linspace(-90, 90, 37)),
                            np.deg2rad(np.linspace(-180, 180, 73)))
@@ -128,16 +128,30 @@ def test_field_magnitude_at_400_km_is_22_to_50_microtesla():
     assert magnitude.min() > 22e-6 and magnitude.max() < 50e-6
 
 
-def test_field_in_eci_is_the_rotated_ecef_field():
-    # B_eci(R r_ecef) = R B_ecef(r_ecef); rounding only, 1e-12 relative.
-    theta = 1.234
-    rot = rot_ecef_to_eci(theta)
-    r_ecef = R_400_KM * np.array([[0.6, 0.0, 0.8], [0.0, 1.0, 0.0], [0.48, -0.6, 0.64]])
-    b_ecef = magnetic_field_ecef_t(r_ecef, YEAR)
-    b_eci = magnetic_field_eci_t(r_ecef @ rot.T, theta, YEAR)
-    np.testing.assert_allclose(b_eci, b_ecef @ rot.T, rtol=0, atol=1e-12 * 5e-5)
-    np.testing.assert_allclose(magnetic_field_eci_t((rot @ r_ecef[0]), theta, YEAR),
-                               rot @ b_ecef[0], rtol=0, atol=1e-12 * 5e-5)
+def test_field_in_eci_at_the_rotated_geomagnetic_pole_and_equator():
+    # The ECI field at GMST theta, against the dipole's closed form: the geomagnetic north
+    # pole, at ECEF longitude lon, is at ECI right ascension lon + theta (GMST measures
+    # Greenwich from the equinox, Vallado section 3.5). There the field points straight
+    # down with 2 B0 (a/r)^3; on the geomagnetic equator it points along the pole's axis
+    # (north) with B0 (a/r)^3. The pole from the published IGRF-14 coefficients at 2027.0
+    # (g + 2 yr SV), a = 6371.2 km. Rounding only: 1e-12 of the field.
+    g10, g11, h11 = -29350.0 + 2 * 12.6, -1410.3 + 2 * 10.0, 4545.5 - 2 * 21.5  # [nT]
+    b0 = 1e-9 * np.sqrt(g10**2 + g11**2 + h11**2)  # [T]
+    pole_ecef = -np.array([g11, h11, g10]) * 1e-9 / b0  # north geomagnetic pole, unit
+    scale = (6371.2e3 / R_400_KM) ** 3
+    for theta in (0.0, 1.234, 4.0):
+        c, s = np.cos(theta), np.sin(theta)
+        pole_eci = np.array([c * pole_ecef[0] - s * pole_ecef[1],
+                             s * pole_ecef[0] + c * pole_ecef[1], pole_ecef[2]])
+        equator_eci = np.cross(pole_eci, [0.0, 0.0, 1.0])
+        equator_eci /= np.linalg.norm(equator_eci)
+        b_pole = magnetic_field_eci_t(R_400_KM * pole_eci, theta, YEAR)
+        b_equator = magnetic_field_eci_t(R_400_KM * equator_eci, theta, YEAR)
+        np.testing.assert_allclose(b_pole, -2 * b0 * scale * pole_eci, rtol=0, atol=1e-12 * b0)
+        np.testing.assert_allclose(b_equator, b0 * scale * pole_eci, rtol=0, atol=1e-12 * b0)
+    # Vectorised: rows are points, the same fields.
+    both = magnetic_field_eci_t(R_400_KM * np.stack([pole_eci, equator_eci]), theta, YEAR)
+    np.testing.assert_allclose(both, [b_pole, b_equator], rtol=0, atol=1e-15 * b0)
 
 
 # ---------------------------------------------------------------- Sun and shadow

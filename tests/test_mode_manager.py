@@ -8,14 +8,10 @@ are compared to 1e-9 s: t = k * 0.1 s carries only rounding.
 """
 
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from controllers.base import SensorReadings
 from controllers.mode_manager import (
     ALLOWED_COMMANDS,
     AUTOMATIC_TRANSITIONS,
@@ -23,57 +19,9 @@ from controllers.mode_manager import (
     ModeManager,
     ModeManagerParams,
 )
-
-DT_S = 0.1  # [s] the simulator's default control period (10 Hz)
-RPM = 2 * math.pi / 60  # [rad/s] per rpm
-SPIN_RAD_S = 1.0 * RPM  # default spin target, 0.1047 rad/s
-WHEEL_LIMIT_RAD_S = 0.95 * 6000 * RPM  # default wheel fail-safe, 5700 rpm
-B_BODY_T = (2e-5, -3e-5, 1e-5)  # [T] a typical 400 km field
-SUN_BODY = (0.36, 0.48, 0.8)  # unit
-N_ORBIT_RAD_S = 1.13e-3  # [rad/s] mean motion at 400 km
-T_TOL_S = 1e-9
-REPO = Path(__file__).resolve().parents[1]
-
-
-def reading(t, omega=(0.0, 0.0, 0.0), *, wheel=0.0, b=B_BODY_T, sun=SUN_BODY, sun_valid=True,
-            omega_oi=(0.0, 0.0, 0.0)):
-    """SensorReadings at t with the given gyro rate (omega_BI) [rad/s] and wheel speed [rad/s]."""
-    def arr(v):
-        return None if v is None else np.array(v, dtype=float)
-
-    return SensorReadings(t_s=t, omega_body_rad_s=arr(omega), b_body_t=arr(b), sun_body=arr(sun),
-                          sun_valid=sun_valid, wheel_speed_rad_s=wheel,
-                          q_bo_wxyz=np.array([1.0, 0.0, 0.0, 0.0]),
-                          omega_oi_body_rad_s=arr(omega_oi))
-
-
-def run(manager, t_start, t_end, profile, dt=DT_S):
-    """Step the manager every dt (10 Hz) over [t_start, t_end]; profile(t) gives reading()'s kwargs.
-
-    Returns the time of the first change of mode, or None.
-    """
-    mode = manager.mode
-    for k in range(round(t_start / dt), round(t_end / dt) + 1):
-        t = k * dt
-        if manager.update(reading(t, **profile(t))) != mode:
-            return t
-    return None
-
-
-def spinning(params=None):
-    """A manager that entered spin at t = 0 (commanded from nominal)."""
-    manager = ModeManager(params, initial_mode="nominal")
-    assert manager.command("spin", 0.0)
-    return manager
-
-
-def at_target(t):
-    return {"omega": (SPIN_RAD_S, 0.0, 0.0), "wheel": -1470 * RPM}
-
-
-def only_transition(manager):
-    assert len(manager.transitions) >= 1
-    return manager.transitions[-1]
+from mode_manager_inputs import (
+    DT_S, RPM, SPIN_RAD_S, T_TOL_S, at_target, new_manager, only_transition, reading, run, spinning,
+)
 
 
 # ---------------------------------------------------------------- modes, imports
@@ -89,19 +37,12 @@ def test_modes_are_the_simulators():
         assert set(targets) <= set(MODES) and source not in targets
 
 
-def test_flight_package_imports_no_simulator():
-    code = ("import sys, controllers.mode_manager; "
-            "print(sorted(m for m in ('mujoco', 'rerun', 'aosat_mj') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == "[]"
-
 
 # ---------------------------------------------------------------- de-tumble
 
 
 def test_detumble_exits_after_the_hold_not_before():
-    manager = ModeManager()  # detumble, hold 600 s below 0.01 rad/s
+    manager = new_manager()  # detumble, hold 600 s below 0.01 rad/s
     # Tumbling at 0.05 rad/s until t = 1000 s, then 0.008 rad/s.
     t = run(manager, 0.0, 3000.0,
             lambda t: {"omega": (0.05, 0.0, 0.0) if t < 1000.0 - T_TOL_S else (0.0, 0.008, 0.0)})
@@ -113,7 +54,7 @@ def test_detumble_exits_after_the_hold_not_before():
 
 
 def test_detumble_hold_restarts_after_a_momentary_dip():
-    manager = ModeManager()
+    manager = new_manager()
 
     def dip(t):
         # Below 0.01 rad/s for 599.9 s, one sample above, then below for good.
@@ -128,15 +69,15 @@ def test_detumble_exit_uses_the_rate_relative_to_the_orbit_frame():
     # An orbit rate exaggerated to 0.02 rad/s so that the two rates fall on
     # either side of the 0.01 rad/s threshold.
     orbit = (0.0, -0.02, 0.0)
-    held = ModeManager()  # inertially still: omega_BO = 0.02 rad/s
+    held = new_manager()  # inertially still: omega_BO = 0.02 rad/s
     assert run(held, 0.0, 2000.0, lambda t: {"omega": (0.0, 0.0, 0.0), "omega_oi": orbit}) is None
-    tracking = ModeManager()  # turning with O: omega_BO = 0
+    tracking = new_manager()  # turning with O: omega_BO = 0
     t = run(tracking, 0.0, 2000.0, lambda t: {"omega": orbit, "omega_oi": orbit})
     assert t == pytest.approx(600.0, abs=T_TOL_S)
 
 
 def test_nominal_stays_nominal():
-    manager = ModeManager(initial_mode="nominal")
+    manager = new_manager(initial_mode="nominal")
     # Nominal has no timer: a coarse 1 s step is enough to cover 20000 s.
     assert run(manager, 0.0, 20000.0,
                lambda t: {"omega": (1.0, -2.0, 0.5), "wheel": 5990 * RPM}, dt=1.0) is None
@@ -147,7 +88,7 @@ def test_nominal_stays_nominal():
 
 
 def test_spin_only_on_command_and_only_from_nominal():
-    manager = ModeManager()
+    manager = new_manager()
     assert manager.command("spin", 5.0) is False
     assert manager.mode == "detumble"
     assert manager.transitions == []
@@ -211,269 +152,12 @@ def test_spin_cannot_end_other_than_through_despin_or_safe():
     assert manager.command("safe", 1.0) and manager.mode == "safe"
 
 
-# ---------------------------------------------------------------- spin fail-safes
-
-
-def test_wheel_margin_failsafe():
-    manager = spinning()
-    # The wheel creeps up by 10 rpm/s from 5600 rpm: the limit, 5700 rpm, is
-    # passed after 10 s; at exactly 5700 rpm it does not yet fire.
-    speed = lambda t: -(5600.0 + 10.0 * t) * RPM  # noqa: E731
-    t = run(manager, 0.0, 100.0, lambda t: {"omega": (SPIN_RAD_S, 0, 0), "wheel": speed(t)})
-    assert t == pytest.approx(10.1, abs=T_TOL_S)
-    entry = only_transition(manager)
-    assert (entry["from"], entry["to"]) == ("spin", "despin")
-    assert entry["reason"] == "fail-safe: wheel speed 5701 rpm above 95 % of 6000 rpm"
-
-
-def test_wheel_below_margin_does_not_fire():
-    manager = spinning()
-    assert run(manager, 0.0, 600.0,
-               lambda t: {"omega": (SPIN_RAD_S, 0, 0), "wheel": 0.94 * 6000 * RPM}) is None
-
-
-def test_coning_failsafe_after_its_hold():
-    manager = spinning()
-
-    def coning(t):
-        angle = math.radians(12.3 if t >= 100.0 - T_TOL_S else 0.0)
-        return {"omega": (SPIN_RAD_S, SPIN_RAD_S * math.tan(angle), 0.0)}
-
-    t = run(manager, 0.0, 200.0, coning)
-    assert t == pytest.approx(101.0, abs=T_TOL_S)  # 12.3 deg for coning_hold_s = 1 s
-    entry = only_transition(manager)
-    assert (entry["from"], entry["to"]) == ("spin", "despin")
-    assert entry["reason"] == "fail-safe: coning 12.3 deg above 10 deg for 1.0 s"
-
-
-def test_steady_coning_below_the_limit_does_not_fire():
-    manager = spinning()
-    tilt = SPIN_RAD_S * math.tan(math.radians(9.0))
-    assert run(manager, 0.0, 1200.0, lambda t: {"omega": (SPIN_RAD_S, tilt * math.cos(t),
-                                                            tilt * math.sin(t))}) is None
-
-
-def test_coning_ignored_at_low_rate_during_spin_up():
-    # Spin-up from rest with a 3e-3 rad/s transverse residual: the angle
-    # exceeds 10 deg only while |omega| < 0.017 rad/s, under the rate gate and
-    # inside the settle grace. With no hold, only the gates keep it from firing.
-    def spin_up(t):
-        return {"omega": (SPIN_RAD_S * (1.0 - math.exp(-t / 5.0)), 3e-3, 0.0)}
-
-    gated = spinning(ModeManagerParams(coning_hold_s=0.0))
-    assert run(gated, 0.0, 300.0, spin_up) is None
-    assert run(spinning(ModeManagerParams(coning_hold_s=0.0, spin_settle_grace_s=0.1)), 0.0, 300.0,
-               spin_up) is None  # the rate gate alone
-    ungated = spinning(ModeManagerParams(coning_hold_s=0.0, coning_min_rate_fraction=0.01,
-                                         spin_settle_grace_s=0.1))
-    t = run(ungated, 0.0, 300.0, spin_up)
-    assert t is not None and t < 1.0
-    assert only_transition(ungated)["reason"].startswith("fail-safe: coning")
-
-
-def test_coning_reversed_spin_fires():
-    manager = spinning()
-    t = run(manager, 0.0, 100.0, lambda t: {"omega": (-SPIN_RAD_S, 0.0, 0.0)})
-    # After the 60 s settle grace (coning is a property of a held spin) and the 1 s hold.
-    assert t == pytest.approx(61.0, abs=T_TOL_S)
-    assert only_transition(manager)["reason"].startswith("fail-safe: coning 180.0 deg")
-
-
-def test_divergence_fires_a_window_after_the_grace_period():
-    manager = spinning()
-    # Axial error growing with a 40 s e-folding time from t = 0. Bins of 5 s
-    # from t = 60 s (grace); the first compares [120, 125) with [60, 65):
-    # ratio e^(60/40) = 4.5, above the factor 2 and the 5.2e-3 rad/s floor.
-    error = lambda t: 2e-3 * math.exp(t / 40.0)  # noqa: E731
-    t = run(manager, 0.0, 300.0, lambda t: {"omega": (SPIN_RAD_S - error(t), 0.0, 0.0)})
-    assert t == pytest.approx(125.0, abs=T_TOL_S)
-    entry = only_transition(manager)
-    assert (entry["from"], entry["to"]) == ("spin", "despin")
-    start = np.mean([error(k * DT_S) for k in range(600, 650)])
-    end = np.mean([error(k * DT_S) for k in range(1200, 1250)])
-    assert entry["reason"] == (f"fail-safe: rate error grew from {start:.3g} to {end:.3g} rad/s "
-                               "over 60 s")
-
-
-def test_divergence_waits_until_the_factor_is_reached():
-    manager = spinning()
-    # e-folding time 120 s: factor 2 over 60 s needs ln 2 < 60 / tau -> never
-    # for a pure exponential (ratio e^0.5 = 1.65)...
-    slow = lambda t: 6e-3 * math.exp(t / 120.0)  # noqa: E731
-    assert run(manager, 0.0, 400.0, lambda t: {"omega": (SPIN_RAD_S + slow(t), 0.0, 0.0)}) is None
-    # ... while a step from 6e-3 to 1.3e-2 rad/s (transverse) at t = 200 s,
-    # on a bin boundary, fires when the first bin wholly after the step,
-    # [200, 205), closes: compared with [140, 145), 1.3e-2 > 2 x 6e-3.
-    stepped = spinning()
-    step = lambda t: 6e-3 if t < 200.0 - T_TOL_S else 1.3e-2  # noqa: E731
-    t = run(stepped, 0.0, 400.0, lambda t: {"omega": (SPIN_RAD_S, step(t), 0.0)})
-    assert t == pytest.approx(205.0, abs=T_TOL_S)
-    assert only_transition(stepped)["reason"] == (
-        "fail-safe: rate error grew from 0.006 to 0.013 rad/s over 60 s")
-    # A step to 1.1e-2 rad/s (less than the factor 2) never fires.
-    small = spinning()
-    assert run(small, 0.0, 400.0, lambda t: {"omega": (
-        SPIN_RAD_S, 6e-3 if t < 200.0 - T_TOL_S else 1.1e-2, 0.0)}) is None
-
-
-def test_divergence_ignores_a_settling_error_and_the_grace_period():
-    manager = spinning()
-    # Large and growing during the grace period, then settling.
-    def profile(t):
-        err = 0.05 * t / 60.0 if t < 60.0 else 0.05 * math.exp(-(t - 60.0) / 5.0)
-        return {"omega": (SPIN_RAD_S - err, 0.0, 0.0)}
-
-    assert run(manager, 0.0, 600.0, profile) is None
-
-
-def test_divergence_ignores_noise_near_zero():
-    # 1e-4 rad/s in the first bin, 4e-3 rad/s later: a ratio of 40, but under
-    # the 5.2e-3 rad/s floor.
-    manager = spinning()
-    assert run(manager, 0.0, 600.0, lambda t: {"omega": (
-        SPIN_RAD_S + (1e-4 if t < 70.0 else 4e-3), 0.0, 0.0)}) is None
-
-
-# ---------------------------------------------------------------- despin fail-safes
-
-
-def test_wheel_failsafe_hands_over_to_despin_without_cascading_to_safe():
-    manager = spinning()
-    # The wheel jumps to 5760 rpm at t = 10.1 s, then de-spinning slows bus
-    # and wheel; the wheel slowly at first (150 rpm/s, what the de-spin law's
-    # 3.7e-4 N m gives at 0.5 rpm), so it is still above 5700 rpm for the
-    # first four steps of despin: not a fault while it falls.
-    def profile(t):
-        if t < 10.05:
-            return {"omega": (SPIN_RAD_S, 0, 0), "wheel": -(5600.0 + 10.0 * t) * RPM}
-        decay = math.exp(-(t - 10.1) / 5.0)
-        return {"omega": (4 * SPIN_RAD_S * decay, 0, 0),
-                "wheel": -max(5760.0 - 150.0 * (t - 10.1), 5760.0 * decay) * RPM}
-
-    run(manager, 0.0, 200.0, profile)
-    assert manager.mode == "despin"
-    run(manager, 10.2, 200.0, profile)
-    assert [(e["from"], e["to"]) for e in manager.transitions] == [
-        ("nominal", "spin"), ("spin", "despin"), ("despin", "nominal")]
-
-
-def test_despin_wheel_rising_past_its_limit_goes_safe():
-    manager = spinning()
-    manager.command("despin", 0.0)
-    # System momentum the wheel cannot take: de-spinning speeds it up.
-    speed = lambda t: (5000.0 + 50.0 * t) * RPM  # noqa: E731
-    t = run(manager, 0.0, 100.0, lambda t: {"omega": (SPIN_RAD_S * math.exp(-t / 5.0), 0, 0),
-                                            "wheel": speed(t)})
-    assert t == pytest.approx(14.1, abs=T_TOL_S)  # 5705 rpm: above 5700 and 60 rpm above 5000
-    entry = only_transition(manager)
-    assert (entry["from"], entry["to"]) == ("despin", "safe")
-    assert entry["reason"] == ("fail-safe: wheel speed 5705 rpm above 95 % of 6000 rpm and rising "
-                               "during despin (from 5000 rpm)")
-
-
-def test_despin_wheel_steady_above_its_limit_is_not_a_fault():
-    manager = spinning()
-    manager.command("despin", 0.0)
-    t = run(manager, 0.0, 100.0, lambda t: {"omega": (SPIN_RAD_S * math.exp(-t / 5.0), 0, 0),
-                                            "wheel": 5750.0 * RPM})
-    assert manager.mode == "nominal" and t is not None
-
-
-def test_despin_divergence_goes_safe():
-    manager = spinning()
-    manager.command("despin", 0.0)
-    # The rate grows instead of falling (e-folding 40 s, as a failed wheel
-    # with the bus on an unstable axis might).
-    t = run(manager, 0.0, 300.0, lambda t: {"omega": (0.02 * math.exp(t / 40.0), 0.0, 0.0)})
-    assert t == pytest.approx(125.0, abs=T_TOL_S)
-    entry = only_transition(manager)
-    assert (entry["from"], entry["to"]) == ("despin", "safe")
-    assert entry["reason"].startswith("fail-safe: rate error grew from ")
-
-
-# ---------------------------------------------------------------- sensor faults
-
-
-FAULTS = {
-    "NaN gyro": ({"omega": (0.0, math.nan, 0.0)}, "sensor fault: gyro reading not finite"),
-    "NaN field": ({"b": (math.nan, 0.0, 0.0)}, "sensor fault: magnetometer reading not finite"),
-    "infinite wheel": ({"wheel": math.inf}, "sensor fault: wheel speed reading not finite"),
-    "missing field": ({"b": None},
-                      "sensor fault: magnetometer reading missing or not a 3-vector"),
-    "short gyro": ({"omega": (0.0, 0.0)}, "sensor fault: gyro reading missing or not a 3-vector"),
-    "missing wheel": ({"wheel": None}, "sensor fault: wheel speed reading missing"),
-    "NaN sun while valid": ({"sun": (math.nan,) * 3},
-                            "sensor fault: sun sensor reading not finite while flagged valid"),
-    "NaN orbit rate": ({"omega_oi": (math.nan, 0.0, 0.0)},
-                       "sensor fault: orbit rate (ephemeris) reading not finite"),
-}
-
-
-def manager_in(mode):
-    manager = ModeManager(initial_mode="nominal" if mode in ("spin", "despin") else mode)
-    if mode in ("spin", "despin"):
-        manager.command("spin", 0.0)
-    if mode == "despin":
-        manager.command("despin", 0.0)
-    assert manager.mode == mode
-    return manager
-
-
-@pytest.mark.parametrize("mode", ["off", "detumble", "nominal", "spin", "despin"])
-@pytest.mark.parametrize("fault", FAULTS)
-def test_sensor_fault_goes_safe(mode, fault):
-    kwargs, reason = FAULTS[fault]
-    manager = manager_in(mode)
-    assert manager.update(reading(0.1, **at_target(0.1))) == mode
-    assert manager.update(reading(0.2, **{**at_target(0.2), **kwargs})) == "safe"
-    assert manager.transitions[-1] == {"t_s": 0.2, "from": mode, "to": "safe", "reason": reason}
-
-
-def test_clock_fault_goes_safe_stamped_with_the_last_good_time():
-    manager = ModeManager(initial_mode="nominal")
-    manager.update(reading(12.3))
-    assert manager.update(reading(math.nan)) == "safe"
-    assert manager.transitions[-1] == {"t_s": 12.3, "from": "nominal", "to": "safe",
-                                       "reason": "sensor fault: clock t_s not finite"}
-
-
-def test_every_fault_is_named():
-    manager = ModeManager()
-    manager.update(reading(0.0, omega=(math.nan, 0, 0), b=(0, math.inf, 0), wheel=math.nan))
-    assert manager.transitions[-1]["reason"] == (
-        "sensor fault: gyro reading not finite; magnetometer reading not finite; "
-        "wheel speed reading not finite")
-
-
-@pytest.mark.parametrize("mode", ["off", "detumble", "nominal", "spin", "despin", "safe"])
-def test_eclipse_is_not_a_fault(mode):
-    manager = manager_in(mode)
-    n_before = len(manager.transitions)
-    for k in range(100):
-        manager.update(reading(k * DT_S, sun=(math.nan,) * 3, sun_valid=False, **at_target(0)))
-    assert manager.mode == mode and len(manager.transitions) == n_before
-
-
-def test_safe_stays_safe_until_commanded_out():
-    manager = ModeManager()
-    manager.update(reading(0.0, omega=(math.inf, 0, 0)))
-    assert manager.mode == "safe"
-    # A healthy, still spacecraft for a day (sampled every 10 s: safe has no
-    # timer): no automatic exit.
-    assert run(manager, 10.0, 86400.0, lambda t: {}, dt=10.0) is None
-    assert manager.command("spin", 86400.0) is False and manager.mode == "safe"
-    assert manager.command("nominal", 86400.0) and manager.mode == "nominal"
-    # A fault that persists sends it straight back, logged again.
-    manager.update(reading(86400.1, b=(math.nan, 0, 0)))
-    assert manager.mode == "safe"
-    assert [e["to"] for e in manager.transitions] == ["safe", "nominal", "safe"]
-
 
 # ---------------------------------------------------------------- commands
 
 
 def test_unknown_mode_is_a_one_line_error():
-    manager = ModeManager()
+    manager = new_manager()
     with pytest.raises(ValueError) as err:
         manager.command("spinn", 1.0)
     message = str(err.value)
@@ -482,12 +166,12 @@ def test_unknown_mode_is_a_one_line_error():
     with pytest.raises(ValueError, match="mode_manager.command t_s = nan"):
         manager.command("nominal", math.nan)
     with pytest.raises(ValueError, match="mode_manager.initial_mode = 'tumble' is not allowed"):
-        ModeManager(initial_mode="tumble")
+        new_manager(initial_mode="tumble")
 
 
 def test_full_concept_of_operations():
     """Power-up, de-tumble, nominal, spin, despin, nominal (paper Fig. 3)."""
-    manager = ModeManager(initial_mode="off")
+    manager = new_manager(initial_mode="off")
     assert manager.command("detumble", 0.0)
 
     def rates(t):
@@ -518,15 +202,51 @@ def test_full_concept_of_operations():
 # ---------------------------------------------------------------- check_sequence
 
 
-def test_check_sequence_accepts_plans():
-    ModeManager.check_sequence("detumble", [])
+def fly_plan(initial_mode, plan, t_end_s, dt=1.0):
+    """Fly a commanded timeline on a spacecraft at rest; the result of each command, in time order.
+
+    At rest every automatic exit that needs a low rate happens (de-tumble after
+    its 600 s hold, de-spin after 30 s) and no fail-safe trips: the most that the
+    automatic transitions can do for a later command.
+    """
+    manager = new_manager(initial_mode=initial_mode)
+    todo = sorted(plan, key=lambda item: item[0])
+    results = []
+    for k in range(round(t_end_s / dt) + 1):
+        t = k * dt
+        while todo and todo[0][0] <= t + T_TOL_S:
+            results.append(manager.command(todo.pop(0)[1], t))
+        manager.update(reading(t))
+    return results, manager
+
+
+ACCEPTED_PLANS = [
+    ("detumble", []),
     # spin while de-tumbling is valid once the de-tumble has ended on its own.
-    ModeManager.check_sequence("detumble", [(7200.0, "spin"), (10800.0, "despin"),
-                                            (11000.0, "nominal")])
-    ModeManager.check_sequence("off", [(0.0, "detumble"), (0.0, "detumble"), (600.0, "safe"),
-                                       (700.0, "nominal")])
-    # out of time order: sorted first
-    ModeManager.check_sequence("nominal", [(100.0, "despin"), (10.0, "spin")])
+    ("detumble", [(7200.0, "spin"), (10800.0, "despin"), (11000.0, "nominal")]),
+    ("off", [(0.0, "detumble"), (0.0, "detumble"), (600.0, "safe"), (700.0, "nominal")]),
+    ("nominal", [(100.0, "despin"), (10.0, "spin")]),  # out of time order: sorted first
+]
+
+
+@pytest.mark.parametrize("initial, plan", ACCEPTED_PLANS)
+def test_check_sequence_accepts_plans_that_fly(initial, plan):
+    # The independent expectation: flown, every command of the plan is taken.
+    assert ModeManager.check_sequence(initial, plan) is None
+    results, manager = fly_plan(initial, plan, t_end_s=12000.0)
+    assert results == [True] * len(plan) and manager.refused == []
+
+
+@pytest.mark.parametrize("initial, plan", [
+    ("nominal", [(5.0, "despin")]),
+    ("off", [(5.0, "spin")]),
+    ("detumble", [(5.0, "safe"), (6.0, "spin")]),
+])
+def test_check_sequence_rejects_plans_that_would_be_refused(initial, plan):
+    with pytest.raises(ValueError, match="is not allowed"):
+        ModeManager.check_sequence(initial, plan)
+    results, manager = fly_plan(initial, plan, t_end_s=100.0)
+    assert results[-1] is False and len(manager.refused) == 1
 
 
 @pytest.mark.parametrize("initial, commands, match", [
@@ -556,12 +276,9 @@ def test_check_sequence_rejects(initial, commands, match):
     ("detumble_exit_rate_rad_s", math.nan),
     ("detumble_hold_s", -1.0),
     ("despin_hold_s", math.inf),
-    ("spin_rate_rpm", True),
-    ("spin_rate_rpm", "1"),
     ("spin_max_duration_s", 0.0),
     ("spin_max_duration_s", math.nan),
     ("wheel_speed_limit_fraction", 1.2),
-    ("wheel_max_speed_rpm", -6000.0),
     ("max_coning_deg", 180.0),
     ("coning_min_rate_fraction", 0.0),
     ("divergence_window_s", 0.0),
@@ -576,11 +293,71 @@ def test_params_are_validated(field, value):
     assert "\n" not in message
 
 
-def test_default_params_are_valid_and_frozen():
+def test_default_params_meet_the_rate_requirement():
+    # Table 1 req. 3: de-tumbled is below 0.01 rad/s, within 6 orbits (6 x 92.6 min =
+    # 33,336 s). Just below it the manager leaves de-tumble well inside that budget;
+    # just above it, never (sampled at 1 s: the checks are per sample).
+    six_orbits_s = 6 * 92.6 * 60
+    below, above = new_manager(), new_manager()
+    t = run(below, 0.0, six_orbits_s, lambda t: {"omega": (0.0099, 0.0, 0.0)}, dt=1.0)
+    assert t is not None and t < 0.05 * six_orbits_s and below.mode == "nominal"
+    assert run(above, 0.0, six_orbits_s, lambda t: {"omega": (0.0101, 0.0, 0.0)}, dt=1.0) is None
+
+
+def test_default_params_give_the_spin_a_minute_to_settle():
+    # Table 1 req. 6: spin to steady state within one minute. A spin whose coning grows
+    # tenfold, from 3 to 30 deg, during its first 59 s (a spin-up still under way) trips
+    # no fail-safe; the same coning held past the minute does, once the minute is over.
+    def unsettled(t):
+        coning = math.radians(3.0 * 10 ** min(t / 59.0, 1.0))
+        return {"omega": (SPIN_RAD_S, SPIN_RAD_S * math.tan(coning), 0.0), "wheel": -1470 * RPM}
+
+    manager = spinning()
+    assert run(manager, 0.0, 59.0, unsettled) is None and manager.mode == "spin"
+    t = run(manager, 59.1, 200.0, unsettled)
+    assert t is not None and t >= 60.0 - T_TOL_S and manager.mode == "despin"
+
+
+def test_default_params_are_frozen_and_checked():
     params = ModeManagerParams()
-    assert params.detumble_exit_rate_rad_s == 0.01  # Table 1 req. 3
-    assert params.spin_settle_grace_s == 60.0  # Table 1 req. 6
     with pytest.raises(AttributeError):
         params.detumble_hold_s = 1.0
     with pytest.raises(ValueError, match="mode_manager.params"):
-        ModeManager(params={"detumble_hold_s": 1.0})
+        new_manager(params={"detumble_hold_s": 1.0})
+
+
+@pytest.mark.parametrize("name, value, section", [
+    ("spin_rate_rpm", 0.0, "spin"), ("spin_rate_rpm", True, "spin"), ("spin_rate_rpm", "1", "spin"),
+    ("wheel_max_speed_rpm", -6000.0, "flight"), ("wheel_max_speed_rpm", math.nan, "flight"),
+])
+def test_spin_target_and_wheel_limit_are_validated(name, value, section):
+    with pytest.raises(ValueError) as err:
+        new_manager(**{name: value})
+    message = str(err.value)
+    assert message.startswith(f"{section}.{name} = {value!r} is not allowed: expected ")
+    assert "\n" not in message
+
+
+def test_wheel_fail_safe_trips_at_the_fraction_of_the_top_speed_it_is_given():
+    # Top speed 3000 rpm: the fail-safe is at 95 % of it, 2850 rpm, whatever the true wheel.
+    for speed_rpm, trips in ((2849.0, False), (2851.0, True)):
+        manager = new_manager(initial_mode="nominal", wheel_max_speed_rpm=3000.0)
+        manager.command("spin", 0.0)
+        t = run(manager, 0.1, 1.0, lambda t: {"omega": (SPIN_RAD_S, 0, 0), "wheel": speed_rpm * RPM})
+        assert (t is not None) is trips
+    assert manager.transitions[-1]["reason"] == "fail-safe: wheel speed 2851 rpm above 95 % of 3000 rpm"
+
+
+def test_coning_and_divergence_are_relative_to_the_spin_target_given():
+    # At a 2 rpm target a steady 2 rpm spin is healthy; at the 1 rpm default the same
+    # rates are a rate error of 1 rpm held for ever, but not growing: no trip either.
+    # A 1 rpm spin at the 2 rpm target is below 80 % of the target: no coning check.
+    for target_rpm, omega_x in ((2.0, 2 * RPM), (1.0, 2 * RPM), (2.0, 1 * RPM)):
+        manager = new_manager(initial_mode="nominal", spin_rate_rpm=target_rpm)
+        manager.command("spin", 0.0)
+        assert run(manager, 0.1, 300.0, lambda t: {"omega": (omega_x, 0.01, 0.0)}) is None
+    # Coning of 0.06 rad/s across a 0.2 rad/s spin (17 deg): trips after the grace at 2 rpm.
+    manager = new_manager(initial_mode="nominal", spin_rate_rpm=2.0)
+    manager.command("spin", 0.0)
+    t = run(manager, 0.1, 300.0, lambda t: {"omega": (2 * RPM, 0.06, 0.0)})
+    assert t == pytest.approx(61.0, abs=T_TOL_S) and "coning" in manager.transitions[-1]["reason"]

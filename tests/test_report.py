@@ -346,18 +346,17 @@ def test_rebuilds_the_table_from_run_files(tmp_path, capsys, monkeypatch):
     assert not (d / "results.parquet").exists()  # the batch runner's file; never written here
 
 
-def test_cli_hook(hand_batch, capsys, monkeypatch):
-    """The two lines the lead adds to cli.py, on a parser built the way cli.py builds its own."""
-    from aosat_mj.cli import _Parser
+def test_cli_report_command(hand_batch, capsys, monkeypatch):
+    """``aosat-mj report DIR --quiet`` writes the files and prints nothing; a usage error is exit 2."""
+    from aosat_mj.cli import main
 
     monkeypatch.setitem(sys.modules, "matplotlib", None)
-    parser = _Parser(prog="aosat-mj")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    rp.add_report_parser(sub, _Parser)
-    args = parser.parse_args(["report", str(hand_batch), "--quiet"])
-    assert args.func(args) == 0 and capsys.readouterr().out == ""
-    with pytest.raises(ConfigError):  # cli.main turns this into one line and exit 2
-        parser.parse_args(["report"])
+    assert main(["report", str(hand_batch), "--quiet"]) == 0
+    assert capsys.readouterr().out == ""
+    assert (hand_batch / "report.md").is_file() and (hand_batch / "report.json").is_file()
+    assert main(["report"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("aosat-mj: error: ")
 
 
 # --------------------------------------------------------------------------

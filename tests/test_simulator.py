@@ -29,13 +29,13 @@ import numpy as np
 import pytest
 
 from aosat_mj import disturbances, recording
-from aosat_mj.cli import rerun_geometry
 from aosat_mj.config import MODES, load_scenario, scenario_from_dict
-from aosat_mj.model import build_model, mass_properties
+from aosat_mj.model import build_model, mass_properties, rerun_geometry
 from aosat_mj.orbit import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M
 from aosat_mj.reference import attitude_error_rad, torque_free_gyrostat
 from aosat_mj.rerun_writer import write_rrd
-from aosat_mj.simulator import RECORD_FIELDS, Simulator
+from aosat_mj.records import STEP_FIELDS
+from aosat_mj.simulator import Simulator
 from controllers.base import OffController
 
 RPM = math.pi / 30.0  # [rad/s per rpm]
@@ -43,6 +43,7 @@ TUMBLE_RPM = 35.0  # [rpm] on each body axis, the paper's de-tumble case
 # Table 1, requirement 2: attitude knowledge to 0.001 rad. The simulated truth
 # must be better than what the flight software is asked to know.
 ATTITUDE_KNOWLEDGE_RAD = 1e-3
+RECORD_FIELDS = {name: f.shape for name, f in STEP_FIELDS.items()}
 DERIVED_FIELDS = {"q_bo_wxyz": (4,), "omega_bo_body_rad_s": (3,), "euler321_bo_rad": (3,),
                   "nadir_body": (3,)}
 NO_DISTURBANCES = {"gravity_gradient": False, "drag": False, "srp": False}
@@ -467,7 +468,7 @@ def test_drag_centred_box_has_no_torque(v_dir):
     # faces that meet the flow is (V / 2) v_hat, on the line of the force, for any
     # v_hat. Axis-aligned and symmetric flows give exactly zero.
     v = 7600.0 * np.asarray(v_dir, float) / np.linalg.norm(v_dir)
-    _, torque = disturbances.drag_force_torque_body(v, 3.725e-12, disturbances.box_facets(),
+    _, torque = disturbances.drag_force_torque_body(v, 3.725e-12, disturbances.box_facets((0.10, 0.10, 0.34)),
                                                     np.zeros(3))
     np.testing.assert_array_equal(torque, 0.0)
 
@@ -476,7 +477,7 @@ def test_drag_torque_closed_form_for_any_direction_and_offset():
     # With A_p = sum A_i max(n_i.v_hat, 0) (projected area) and q = Cd rho v^2 / 2,
     # the box gives tau = q A_p (com x v_hat). Rounding only: 1e-12 of q A_p |com|.
     rng = np.random.default_rng(11)
-    facets = disturbances.box_facets()
+    facets = disturbances.box_facets((0.10, 0.10, 0.34))
     for _ in range(20):
         v_hat = rng.normal(size=3)
         v_hat /= np.linalg.norm(v_hat)

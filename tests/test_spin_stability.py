@@ -25,11 +25,13 @@ import numpy as np
 import pytest
 
 from aosat_mj.config import (
-    MODES, ContactsSection, apply_overrides, load_scenario, load_scenario_dict, scenario_from_dict,
+    MODES, ContactsSection, FlightSection, apply_overrides, load_scenario, load_scenario_dict,
+    scenario_from_dict,
 )
 from aosat_mj.model import LumpedRegolith, StowedRegolith, build_model, mass_properties
-from aosat_mj.simulator import RECORD_FIELDS, Simulator
-from controllers.laws import AOSAT1_J_XX_KGM2, SpinGains
+from aosat_mj.records import STEP_FIELDS as RECORD_FIELDS
+from aosat_mj.simulator import Simulator
+from controllers.laws import SpinGains
 from controllers.mode_manager import ModeManagerParams
 
 RPM = math.pi / 30.0  # [rad/s per rpm]
@@ -41,7 +43,8 @@ REQ6_S = 60.0  # [s] Table 1 req. 6: spin and de-spin to steady state within 1 m
 SPIN_BAND = 0.02  # [-] "holds within 2 %" (issue 4, aosat_mj.metrics.SPIN_TOLERANCE)
 REST_RAD_S = 0.01  # [rad/s] de-spun: Table 1 req. 3's rate (mode_manager.despin_exit_rate_rad_s)
 MANAGER = ModeManagerParams()  # the fail-safe thresholds the scenarios fly with
-WHEEL_MAX_RPM = MANAGER.wheel_max_speed_rpm  # 6000 rpm, RWP015 class
+WHEEL_MAX_RPM = FlightSection().wheel_max_speed_rpm  # 6000 rpm, RWP015 class: the fail-safes' top speed
+AOSAT1_J_XX_KGM2 = FlightSection().j_xx_kgm2  # [kg m^2] the ramp feed-forward's nominal J_xx
 # Soft contacts let a sphere sink into a wall; the simulator stops a run when one is
 # more than this fraction of its radius outside the chamber (Simulator._CONTAINMENT_TOLERANCE).
 SINK_LIMIT = 0.1  # [-] of the radius

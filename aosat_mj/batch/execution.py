@@ -1,0 +1,374 @@
+"""Flying a sweep's runs: the process pool or Dask cluster, failures, resume.
+
+Command line::
+
+    aosat-mj batch SWEEP --out DIR [--workers N] [--executor local|dask]
+                   [--scheduler ADDRESS] [--resume] [--quick] [--save-records] [--save-rrd] [--quiet]
+
+``SWEEP`` is a shipped sweep (``aosat_mj/sweeps/``) or a ``.toml`` file
+(``aosat_mj.batch.sweep``). Bad input (the sweep, a key, a distribution, a
+drawn value no scenario allows, the folder, an unreachable scheduler, dask
+missing) is one line on stderr and exit code 2 before any run starts and
+before DIR is touched. A finished batch exits 0 whatever its runs did: a
+failed run is data. From Python: ``run_batch(sweep, out, workers=...)``,
+under ``if __name__ == "__main__":`` as any multiprocessing code (the
+workers import the main module).
+
+Through the ``concurrent.futures.Executor`` interface: a process pool by
+default (``forkserver`` start, with the simulator preloaded in the server,
+so a worker starts without re-importing MuJoCo and no worker is forked from
+a parent holding threads), or ``dask.distributed`` (the ``[dask]`` extra):
+``Client(ADDRESS).get_executor()`` for a cluster, a ``LocalCluster`` of
+``--workers`` single-threaded processes without ``--scheduler``. A run that
+raises is recorded as ``"failed"``, one that stops with an ``error`` in its summary
+(unstable, a particle out of the chamber) as ``"diverged"``, and the batch
+goes on. A worker process that dies (a crash, an OOM kill) breaks a local
+pool: the pool is restarted and the runs that were in flight are redone one
+at a time, so that only a run that kills its worker again is recorded as
+failed.
+
+Each run is flown by ``aosat_mj.run.fly``, as ``aosat-mj run`` flies it. What
+DIR holds is ``aosat_mj.batch.results``'s; ``results.parquet`` is rebuilt
+from the run files every few completions and at the end, so an interrupted
+batch still has a usable table. ``--resume`` redoes exactly the runs whose
+JSON file is missing, unreadable or not this run's. With ``--save-records``
+on a cluster, DIR must be on a filesystem the workers share.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import datetime
+import multiprocessing
+import os
+import sys
+import time
+from collections import deque
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+from aosat_mj import __version__, recording
+from aosat_mj.batch.results import (STATUSES, finished_run, flatten_summary, read_json_object, run_document,
+                                    run_name, write_results)
+from aosat_mj.batch.sweep import RunSpec, Sweep, load_sweep
+from aosat_mj.errors import ConfigError, one_line
+from aosat_mj.errors import require as _require
+
+DASK_CONNECT_TIMEOUT_S = 10.0  # [s] to reach a --scheduler before giving up
+_SHOW_FAILED = 10  # failed runs whose error and command are printed; the rest are in the files
+
+
+def run_one(spec: RunSpec) -> dict:
+    """Fly one run; the document its ``runs/run_XXXXXX.json`` holds. Never raises for the run's sake."""
+    t0 = time.perf_counter()
+    try:
+        from aosat_mj.run import fly
+
+        summary = fly(spec.scenario, records_path=spec.records_path, rrd=spec.rrd_path,
+                      recording_name=f"run {spec.index} seed {spec.seed}")
+    except Exception as exc:  # a run's failure is data: record it, let the batch go on
+        return run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"),
+                            time.perf_counter() - t0, {})
+    error = summary.get("error")
+    return run_document(spec, "diverged" if error else "ok", error, time.perf_counter() - t0,
+                        flatten_summary(summary))
+
+
+# --------------------------------------------------------------------------
+# Executors
+# --------------------------------------------------------------------------
+
+
+def mp_context():
+    """The multiprocessing context of the local pool: forkserver with the simulator preloaded."""
+    methods = multiprocessing.get_all_start_methods()
+    if "forkserver" in methods:
+        ctx = multiprocessing.get_context("forkserver")
+        # Workers fork from a server that has MuJoCo and the simulator imported.
+        ctx.set_forkserver_preload(["aosat_mj.run", "aosat_mj.batch.execution", "scipy.spatial.transform"])
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
+class _Executors:
+    """Makes (and remakes, after a worker died) the executor; knows how many runs to keep queued."""
+
+    def __init__(self, kind: str, workers: int, scheduler: str | None):
+        self.kind, self.workers, self.scheduler = kind, workers, scheduler
+        self.client = self.cluster = None
+        if kind == "dask":
+            self._connect()
+
+    def _connect(self) -> None:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise ConfigError("--executor dask needs dask.distributed, an optional extra: "
+                              "pip install 'aosat-mj[dask]'") from None
+        if self.scheduler:
+            try:
+                self.client = Client(self.scheduler, timeout=DASK_CONNECT_TIMEOUT_S)
+            except Exception as exc:  # OSError/TimeoutError unreachable, ValueError malformed
+                raise ConfigError(f"--scheduler = {self.scheduler!r} is not allowed: expected a reachable "
+                                  f"Dask scheduler ({one_line(exc)})") from None
+        else:
+            import logging
+
+            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+
+    @property
+    def n_workers(self) -> int:
+        """Runs that can fly at once: the pool's processes, or the Dask cluster's threads."""
+        if self.client is not None:
+            return max(1, sum(self.client.nthreads().values()))
+        return self.workers
+
+    @property
+    def window(self) -> int:
+        """Runs kept submitted at once: enough that no worker waits, few enough to isolate a crash."""
+        return 2 * self.n_workers
+
+    def make(self) -> cf.Executor:
+        if self.client is not None:
+            return self.client.get_executor(pure=False)  # every run a task of its own, unhashed
+        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp_context())
+
+    @staticmethod
+    def abort(executor: cf.Executor) -> None:
+        """Stop a process pool's workers now, whatever they are flying."""
+        if isinstance(executor, cf.ProcessPoolExecutor):
+            # Python 3.14 has terminate_workers(); before it, the pool's own process table.
+            terminate = getattr(executor, "terminate_workers", None)
+            if terminate is not None:
+                terminate()
+            else:
+                for process in list(getattr(executor, "_processes", {}).values()):
+                    process.terminate()
+
+    def close(self, executor: cf.Executor | None) -> None:
+        if executor is not None and self.client is None:
+            executor.shutdown(wait=True, cancel_futures=True)
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
+
+
+def _execute(todo: Sequence[RunSpec], executors: _Executors, on_done: Callable[[dict], None],
+             runner: Callable[[RunSpec], dict] = run_one) -> None:
+    """Run ``todo`` through the executor, calling ``on_done`` with each run's document.
+
+    A dead worker breaks a process pool and every future in it: those runs are
+    redone one at a time on a new pool, and one that breaks that pool alone is
+    recorded as failed.
+    """
+    queue = deque(todo)
+    suspects: deque[RunSpec] = deque()  # in flight when a worker died: redone one at a time
+    in_flight: dict[cf.Future, RunSpec] = {}
+    alone: RunSpec | None = None  # the suspect now running by itself
+    executor = executors.make()
+    finished = False
+    try:
+        while queue or suspects or in_flight:
+            if alone is None and suspects:
+                alone = suspects.popleft()
+                in_flight[executor.submit(runner, alone)] = alone
+            window = executors.window  # once a round: a Dask cluster may grow or shrink
+            while alone is None and queue and len(in_flight) < window:
+                spec = queue.popleft()
+                in_flight[executor.submit(runner, spec)] = spec
+            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+            broken = False
+            for future in done:
+                spec = in_flight.pop(future)
+                try:
+                    doc = future.result()
+                except cf.process.BrokenProcessPool:
+                    broken = True
+                    if spec is alone:  # it died by itself: this run kills its worker
+                        on_done(run_document(spec, "failed", "the worker process running it died "
+                                              "(killed or crashed)", 0.0, {}))
+                    else:
+                        suspects.append(spec)
+                    continue
+                except Exception as exc:  # the executor's, not the run's: e.g. dask's KilledWorker
+                    doc = run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"), 0.0, {})
+                on_done(doc)
+                if spec is alone:
+                    alone = None
+            if broken:  # every other future of a broken pool fails too: redo them all
+                suspects.extend(in_flight.values())
+                in_flight.clear()
+                alone = None
+                executors.close(executor)
+                executor = executors.make()
+        finished = True
+    finally:
+        for future in in_flight:
+            future.cancel()
+        if not finished:  # interrupted: do not wait for the runs in flight
+            executors.abort(executor)
+        executors.close(executor)
+
+
+# --------------------------------------------------------------------------
+# The batch
+# --------------------------------------------------------------------------
+
+
+def _check_out_dir(out: Path, sweep: Sweep, resume: bool) -> dict | None:
+    """``out``'s batch.json if it holds this batch and ``resume``; None if none; else an error.
+
+    Reads only: nothing is written before every check has passed.
+    """
+    meta_path = out / "batch.json"
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out = {str(out)!r} is not allowed: expected a folder")
+    if not meta_path.exists():
+        if (out / "runs").exists() or (out / "results.parquet").exists():
+            raise ConfigError(f"--out = {str(out)!r} holds batch results without a batch.json: "
+                              "choose another folder")
+        return None
+    try:
+        meta = read_json_object(meta_path, "a batch description")
+        sha = meta["sweep_sha256"]
+    except (ConfigError, KeyError):
+        raise ConfigError(f"--out = {str(out)!r} holds an unreadable batch.json: "
+                          "choose another folder") from None
+    if sha != sweep.sha256:
+        other = meta.get("sweep")
+        name = other.get("name", "?") if isinstance(other, dict) else "?"
+        raise ConfigError(f"--out = {str(out)!r} holds a different batch ({name!r}, sweep sha256 "
+                          f"{str(sha)[:12]}, not {sweep.sha256[:12]}): choose another folder")
+    if not resume:
+        raise ConfigError(f"--out = {str(out)!r} already holds this batch: use --resume to continue it")
+    return meta
+
+
+def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, workers: int | None = None,
+              executor: str = "local", scheduler: str | None = None, resume: bool = False,
+              quick: bool = False, save_records: bool = False, save_rrd: bool = False, progress: bool = True,
+              runner: Callable[[RunSpec], dict] = run_one, log: Callable[[str], None] | None = None) -> dict:
+    """Run a sweep into folder ``out``; statistics of what was done.
+
+    Everything that can be wrong with the input (the sweep, its keys and
+    distributions, every run's scenario, the folder, the executor) is a
+    ConfigError before ``out`` is touched. ``runner`` flies one RunSpec in a
+    worker (``run_one``; a module-level function, as the pool pickles it).
+    ``log`` takes the lines about failed runs (default: stderr).
+
+    Returns ``{"name", "out", "n_runs", "n_done", "n_skipped", "ok", "failed",
+    "diverged", "workers", "executor", "validate_s", "execute_s", "run_wall_s"}``
+    (``run_wall_s``: the sum of the runs' own wall times this time).
+    """
+    t0 = time.perf_counter()
+    if executor not in ("local", "dask"):
+        raise ConfigError(f"--executor = {executor!r} is not allowed: expected 'local' or 'dask'")
+    if scheduler and executor != "dask":
+        raise ConfigError(f"--scheduler = {scheduler!r} is not allowed: expected --executor dask with it")
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    _require(isinstance(workers, int) and workers >= 1, "--workers", workers, "an integer >= 1")
+    out = Path(out)
+    runs_dir = out / "runs"
+    plan = load_sweep(sweep, quick=quick, records_dir=runs_dir if save_records else None,
+                      rrd_dir=runs_dir if save_rrd else None)
+    meta = _check_out_dir(out, plan, resume)
+    executors = _Executors(executor, workers, scheduler)  # dask connects here, before any write
+    try:
+        recording.check_output_dir(out)
+        if meta is None:
+            meta = {"sweep": plan.resolved, "sweep_sha256": plan.sha256, "n_runs": len(plan.runs),
+                    "master_seed": plan.resolved["seed"], "scenario": plan.scenario_ref,
+                    "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                    "aosat_mj_version": __version__}
+            recording.write_json(out / "batch.json", meta)
+        runs_dir.mkdir(exist_ok=True)
+        for stale in runs_dir.glob(".run_*.part"):  # temporaries of writes that were interrupted
+            stale.unlink(missing_ok=True)
+        docs: dict[int, dict] = {}
+        todo = []
+        for spec in plan.runs:
+            doc = finished_run(runs_dir / run_name(spec.index), spec) if resume else None
+            if doc is None:
+                todo.append(spec)
+            else:
+                docs[spec.index] = doc
+        n_skipped = len(docs)
+        workers = executors.n_workers
+        validate_s = time.perf_counter() - t0
+        stats = _run_todo(plan, out, todo, docs, executors, runner, progress, log)
+    except BaseException:
+        executors.close(None)
+        raise
+    stats.update(name=plan.name, out=str(out), n_runs=len(plan.runs), n_skipped=n_skipped, workers=workers,
+                 executor=executor, validate_s=validate_s)
+    return stats
+
+
+def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict], executors: _Executors,
+              runner, progress: bool, log) -> dict:
+    from tqdm import tqdm
+
+    counts = dict.fromkeys(STATUSES, 0)
+    for doc in docs.values():
+        counts[doc["status"]] += 1
+    every = max(10, len(plan.runs) // 20)  # rebuild results.parquet this often
+    bar = tqdm(total=len(plan.runs), initial=len(docs), unit="run", desc=plan.name, smoothing=0.1, leave=False,
+               disable=not progress or not sys.stderr.isatty(), dynamic_ncols=True)
+    bar.set_postfix(failed=counts["failed"] + counts["diverged"])
+    n_bad = n_done = since_write = 0
+    run_wall_s = 0.0
+
+    def say(line: str) -> None:
+        if log is not None:
+            log(line)
+        elif not bar.disable:
+            bar.write(line, file=sys.stderr)
+        else:
+            print(line, file=sys.stderr)
+
+    def on_done(doc: dict) -> None:
+        nonlocal n_bad, n_done, since_write, run_wall_s
+        recording.write_json(out / "runs" / run_name(doc["index"]), doc)
+        docs[doc["index"]] = doc
+        counts[doc["status"]] += 1
+        run_wall_s += doc["wall_s"]
+        n_done += 1
+        if doc["status"] != "ok":
+            if n_bad < _SHOW_FAILED:
+                say(f"run {doc['index']} {doc['status']}: {doc['error']}\n  reproduce: {doc['command']}")
+            n_bad += 1
+            bar.set_postfix(failed=counts["failed"] + counts["diverged"], refresh=False)
+        bar.update(1)
+        since_write += 1
+        if since_write >= every:
+            write_results(out, docs.values())
+            since_write = 0
+
+    t0 = time.perf_counter()
+    try:
+        if todo:
+            _execute(todo, executors, on_done, runner)
+        else:
+            executors.close(None)
+    finally:
+        bar.close()
+        # From the files on disk: the table is what the run files say.
+        on_disk = [finished_run(out / "runs" / run_name(s.index), s) for s in plan.runs]
+        write_results(out, [d for d in on_disk if d is not None])
+    if n_bad > _SHOW_FAILED:
+        say(f"... and {n_bad - _SHOW_FAILED} more runs failed or diverged (see results.parquet)")
+    return {"n_done": n_done, **counts, "execute_s": time.perf_counter() - t0, "run_wall_s": run_wall_s}
+
+
+def batch_line(stats: Mapping) -> str:
+    """The one line ``aosat-mj batch`` prints at the end."""
+    before = f", {stats['n_skipped']} done before" if stats["n_skipped"] else ""
+    return (f"{stats['name']}: {stats['n_runs']} runs ({stats['ok']} ok, {stats['failed']} failed, "
+            f"{stats['diverged']} diverged{before}); {stats['n_done']} flown in {stats['execute_s']:.1f} s "
+            f"on {stats['workers']} {stats['executor']} workers -> {Path(stats['out']) / 'results.parquet'}")
+

@@ -1,0 +1,222 @@
+"""What a batch folder holds, and the one reader and writer of its run documents and table.
+
+``aosat-mj batch`` writes these files and ``aosat-mj report`` reads them, both
+through this module:
+
+- ``DIR/batch.json``: ``{"sweep": the resolved sweep, "sweep_sha256",
+  "n_runs", "master_seed", "scenario", "created_utc", "aosat_mj_version"}``,
+  written first (``aosat_mj.batch.sweep`` says what the resolved sweep holds).
+- ``DIR/runs/run_000042.json``, one per finished run: ``{"index", "seed",
+  "grid": {key: value}, "inputs": {key: drawn value}, "status": "ok" |
+  "failed" | "diverged", "error", "wall_s", "command", "summary"}``. Vectors
+  are lists. ``summary`` is the run's summary flattened (``flatten_summary``):
+  scalars as they are, a dict one level down as ``release.t_s``, a list as a
+  JSON string (``mode_transitions_json``), plus ``n_fail_safes`` (mode
+  transitions whose reason starts with "fail-safe"); ``{}`` for a failed run.
+- ``DIR/results.parquet``: one row per finished run, sorted by index:
+  ``index, seed, status, error, wall_s, command``, then ``in.KEY`` (vectors
+  split as ``in.initial.omega_body_rpm[0]``), ``grid.KEY`` and
+  ``out.METRIC`` (``results_table``).
+- ``DIR/runs/run_000042.parquet`` (``--save-records``) and ``.rrd``
+  (``--save-rrd``): the run's records and Rerun recording.
+
+Every file is written atomically (temporary file, then ``os.replace``), so a
+run file that cannot be read was damaged after it was written: ``read_run``
+says which and why in one line; the batch's ``--resume`` redoes such a run
+(``finished_run``), and the report refuses to guess at it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from aosat_mj import recording
+from aosat_mj.errors import ConfigError, one_line
+
+STATUSES = ("ok", "failed", "diverged")
+BASE_COLUMNS = ("index", "seed", "status", "error", "wall_s", "command")
+_SECTIONS = (("inputs", "in."), ("grid", "grid."), ("summary", "out."))
+
+
+def run_name(index: int, suffix: str = ".json") -> str:
+    """The file name of run ``index`` in ``DIR/runs``: ``run_000042.json``."""
+    return f"run_{index:06d}{suffix}"
+
+
+def read_json_object(path: Path, what: str) -> dict:
+    """The JSON object in ``path``; ConfigError naming ``path`` (one line) if it is not one.
+
+    ``what`` says what the object should have been ("a batch description").
+    """
+    try:
+        document = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise ConfigError(f"{str(path)!r} cannot be read: {one_line(reason)}") from None
+    if not isinstance(document, dict):
+        raise ConfigError(f"{str(path)!r} is not {what} (expected a JSON object)")
+    return document
+
+
+# --------------------------------------------------------------------------
+# Run documents
+# --------------------------------------------------------------------------
+
+
+def flatten_summary(summary: Mapping) -> dict:
+    """A run's summary as flat scalars (module docstring)."""
+    def plain(v):
+        return v.item() if isinstance(v, np.generic) else v.tolist() if isinstance(v, np.ndarray) else v
+
+    def scalar(v):
+        return v is None or isinstance(v, (bool, int, float, str))
+
+    out: dict[str, Any] = {}
+    for key, value in summary.items():
+        value = plain(value)
+        if scalar(value):
+            out[key] = value
+        elif isinstance(value, Mapping):
+            for k, v in value.items():
+                v = plain(v)
+                if scalar(v):
+                    out[f"{key}.{k}"] = v
+                else:
+                    out[f"{key}.{k}_json"] = json.dumps(v, default=recording.json_default)
+        else:
+            out[f"{key}_json"] = json.dumps(value, default=recording.json_default)
+    out["n_fail_safes"] = sum(1 for t in summary.get("mode_transitions", ())
+                              if str(t.get("reason", "")).startswith("fail-safe"))
+    return out
+
+
+def run_document(spec, status: str, error: str | None, wall_s: float, summary: dict) -> dict:
+    """The document of run ``spec`` (a ``RunSpec``), as ``runs/run_XXXXXX.json`` holds it."""
+    return {"index": spec.index, "seed": spec.seed, "grid": spec.grid, "inputs": spec.inputs,
+            "status": status, "error": error, "wall_s": wall_s, "command": spec.command,
+            "summary": summary}
+
+
+def read_run(path: Path) -> dict:
+    """A run document; ConfigError naming ``path`` (one line) if it is unreadable or not one."""
+    doc = read_json_object(path, "a run document")
+    if not isinstance(doc.get("index"), int) or isinstance(doc.get("index"), bool):
+        raise ConfigError(f"{str(path)!r} is not a run document: its index is {doc.get('index')!r}, "
+                          "expected an integer")
+    if doc.get("status") not in STATUSES:
+        raise ConfigError(f"{str(path)!r} is not a run document: its status is {doc.get('status')!r}, "
+                          "expected " + " or ".join(map(repr, STATUSES)))
+    for key in ("summary", "inputs", "grid"):
+        if not isinstance(doc.get(key), dict):
+            raise ConfigError(f"{str(path)!r} is not a run document: its {key} is "
+                              f"{type(doc.get(key)).__name__}, expected a JSON object")
+    return doc
+
+
+def finished_run(path: Path, spec) -> dict | None:
+    """Run ``spec``'s document in ``path``, or None when it must be flown (again).
+
+    None when the file is missing or unreadable (``read_run``), or holds
+    another run (index, seed or command differ).
+    """
+    try:
+        doc = read_run(path)
+    except ConfigError:
+        return None
+    if doc["index"] != spec.index or doc.get("seed") != spec.seed or doc.get("command") != spec.command:
+        return None
+    return doc
+
+
+def read_runs(out_dir: str | Path) -> list[dict]:
+    """Every run document of a batch folder, sorted by index; ConfigError on an unreadable one."""
+    docs = [read_run(p) for p in sorted((Path(out_dir) / "runs").glob("run_*.json"))]
+    return sorted(docs, key=lambda d: d["index"])
+
+
+# --------------------------------------------------------------------------
+# The results table
+# --------------------------------------------------------------------------
+
+
+def _is_scalar(value: Any) -> bool:
+    return not isinstance(value, (Mapping, list, tuple))
+
+
+def _columns(prefix: str, values: Mapping) -> dict:
+    """Flat columns of one section: nested keys dotted, vectors split as ``[j]``.
+
+    A list of records (not scalars) is no column: the run document keeps it.
+    """
+    out = {}
+    for key, value in values.items():
+        if isinstance(value, Mapping):
+            out.update(_columns(f"{prefix}{key}.", value))
+        elif isinstance(value, (list, tuple)):
+            if all(map(_is_scalar, value)):
+                out.update((f"{prefix}{key}[{j}]", v) for j, v in enumerate(value))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def results_table(documents: Iterable[Mapping]):
+    """The results table (a ``pyarrow.Table``) of run documents, one row each, sorted by index."""
+    import pyarrow as pa
+
+    rows = []
+    for doc in sorted(documents, key=lambda d: d["index"]):
+        row = {k: doc.get(k) for k in BASE_COLUMNS}
+        for section, prefix in _SECTIONS:
+            row.update(_columns(prefix, doc.get(section) or {}))
+        rows.append(row)
+    names: dict[str, None] = dict.fromkeys(BASE_COLUMNS)
+    for _, prefix in _SECTIONS:  # in order of first appearance, by prefix
+        for row in rows:
+            names.update((k, None) for k in row if k.startswith(prefix))
+    base = {"index": pa.int64(), "seed": pa.int64(), "status": pa.string(), "error": pa.string(),
+            "wall_s": pa.float64(), "command": pa.string()}
+    columns = {}
+    for name in names:
+        values = [row.get(name) for row in rows]
+        if name in base:
+            columns[name] = pa.array(values, type=base[name])
+            continue
+        try:
+            column = pa.array(values)
+        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types (a choice of str and numbers)
+            column = pa.array([None if v is None else json.dumps(v) for v in values], type=pa.string())
+        if pa.types.is_null(column.type):  # None in every run (a metric that never applies): numbers
+            column = pa.array(values, type=pa.string() if name.endswith("error") else pa.float64())
+        columns[name] = column
+    return pa.table(columns)
+
+
+def write_results(out_dir: str | Path, documents: Iterable[Mapping]) -> Path:
+    """Write ``results.parquet`` atomically; its path."""
+    import pyarrow.parquet as pq
+
+    table = results_table(documents)
+    path = Path(out_dir) / "results.parquet"
+    recording.atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+    return path
+
+
+def read_results(path: Path) -> dict[str, list]:
+    """``results.parquet`` as ``{column: one value per row}``; ConfigError naming ``path`` if unreadable."""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:  # ArrowInvalid, OSError, ...: whatever it is, the file cannot be read
+        raise ConfigError(f"{str(path)!r} cannot be read as Parquet: {one_line(exc)}") from None
+    return table_columns(table)
+
+
+def table_columns(table) -> dict[str, list]:
+    """A results table (``pyarrow.Table``) as ``{column: one value per row}``, None where null."""
+    return {name: table.column(name).to_pylist() for name in table.column_names}

@@ -1,0 +1,252 @@
+"""The record schema: every array a run leaves, its shape, unit and meaning, in one place.
+
+Three kinds of field:
+
+- **step** fields are written by the simulator at each recorded control step;
+- **derived** fields are computed from them, vectorised, after the run
+  (``derived_records``);
+- **particle** fields sample the loose bed at their own, sparser records
+  (``particles_record_index``).
+
+The Parquet and npz writers (``aosat_mj.recording``) and the Rerun writer
+(``aosat_mj.rerun_writer``) read names, shapes and components from here.
+Frames: ``_eci`` is ECI, ``_body`` the bus axes B; quaternions are scalar
+first (``_wxyz``); ``q_bi`` turns body vectors into ECI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from aosat_mj.rotations import (
+    cross_rows, euler321_from_matrix, quat_conj_wxyz, quat_mul_wxyz, quat_to_matrix_wxyz,
+)
+
+
+@dataclass(frozen=True)
+class Field:
+    """One record: trailing shape after the time axis (None: the particle count P), dtype, meaning."""
+
+    shape: tuple[int | None, ...]
+    doc: str
+    dtype: type = float
+
+    @property
+    def components(self) -> tuple[str, ...]:
+        """Column suffixes of a flat table: w x y z, x y z, xx ... zz; () for a scalar."""
+        return components_of(self.shape)
+
+
+def components_of(shape: tuple) -> tuple[str, ...]:
+    """Column suffixes for a record of trailing ``shape``, as the flat tables name them."""
+    if shape == ():
+        return ()
+    if shape == (4,):
+        return ("w", "x", "y", "z")
+    if shape == (3,):
+        return ("x", "y", "z")
+    if shape == (3, 3):
+        return tuple(a + b for a in "xyz" for b in "xyz")
+    if len(shape) == 1 and shape[0] is not None:
+        return tuple(str(i) for i in range(shape[0]))
+    return ()  # a per-particle array: no flat columns
+
+
+STEP_FIELDS: dict[str, Field] = {
+    "t_s": Field((), "time since the epoch [s]"),
+    "q_bi_wxyz": Field((4,), "attitude, body to ECI"),
+    "omega_bi_body_rad_s": Field((3,), "bus rate relative to ECI, body axes [rad/s]"),
+    "wheel_speed_rpm": Field((), "rotor speed relative to the bus about +x [rpm]"),
+    "wheel_torque_nm": Field((), "motor torque on the rotor about +x [N m]; the bus feels minus it"),
+    "dipole_cmd_body_am2": Field((3,), "magnetorquer dipole flown [A m^2]"),
+    "tau_mtq_body_nm": Field((3,), "magnetorquer torque m x B at the step [N m]"),
+    "tau_gg_body_nm": Field((3,), "gravity-gradient torque [N m]"),
+    "tau_drag_body_nm": Field((3,), "aerodynamic torque [N m]"),
+    "tau_srp_body_nm": Field((3,), "solar radiation pressure torque [N m]"),
+    "tau_res_body_nm": Field((3,), "residual-dipole torque [N m]"),
+    "b_body_t": Field((3,), "true geomagnetic field, body axes [T]"),
+    "sun_body": Field((3,), "true Sun direction, body axes (unit)"),
+    "eclipse": Field((), "in the Earth's shadow", bool),
+    "mode": Field((), "ACS mode index, aosat_mj.config.MODES", np.int16),
+    "com_body_m": Field((3,), "system centre of mass, body axes from the bus origin [m]"),
+    "inertia_body_kgm2": Field((3, 3), "system inertia about its centre of mass, body axes [kg m^2]"),
+    "h_bus_eci_nms": Field((3,), "bus angular momentum about the system CoM, ECI [N m s]"),
+    "h_wheel_eci_nms": Field((3,), "wheel angular momentum about the system CoM, ECI [N m s]"),
+    "h_regolith_eci_nms": Field((3,), "regolith angular momentum about the system CoM, ECI [N m s]"),
+    "h_total_eci_nms": Field((3,), "total angular momentum about the system CoM, ECI [N m s]"),
+    "kinetic_energy_j": Field((), "kinetic energy about the system CoM [J]"),
+    "kinetic_energy_bus_j": Field((), "the bus's part of it [J]"),
+    "kinetic_energy_wheel_j": Field((), "the wheel's part of it [J]"),
+    "kinetic_energy_regolith_j": Field((), "the regolith's part of it [J]"),
+    "energy_dissipated_bed_j": Field((), "work in less the rise in kinetic energy since the bed "
+                                         "went loose [J]; 0 while stowed"),
+    "r_eci_m": Field((3,), "orbit position [m]"),
+    "regolith_com_body_m": Field((3,), "regolith centre of mass, body axes from the bus origin [m]"),
+}
+
+DERIVED_FIELDS: dict[str, Field] = {
+    "q_bo_wxyz": Field((4,), "attitude, body to orbit frame O, w >= 0"),
+    "omega_bo_body_rad_s": Field((3,), "bus rate relative to O, body axes [rad/s]"),
+    "euler321_bo_rad": Field((3,), "yaw, pitch, roll of B relative to O [rad]"),
+    "nadir_body": Field((3,), "nadir direction, body axes (unit)"),
+    "principal_moments_kgm2": Field((3,), "principal moments, ascending [kg m^2]"),
+    "major_axis_tilt_deg": Field((), "major principal axis from body x [deg]"),
+    "coning_deg": Field((), "rate vector omega_BI from body x [deg]"),
+    "coning_bo_deg": Field((), "rate vector omega_BO from body x [deg], as the fail-safe sees it"),
+    "wheel_speed_margin_rpm": Field((), "wheel speed limit less |wheel speed| [rpm]"),
+    "wobble_deg": Field((), "body x from its mean inertial direction over a spin period [deg]"),
+    "bed_centrifugal_accel_m_s2": Field((), "centrifugal gravity at the bed's centre [m/s^2]"),
+    "bed_gravity_direction_error_deg": Field((), "that gravity from the ideal radial direction [deg]"),
+    "bed_tangential_accel_m_s2": Field((), "tangential (Euler) acceleration at the bed's centre [m/s^2]"),
+}
+
+PARTICLE_FIELDS: dict[str, Field] = {
+    "particles_record_index": Field((), "record row of each particle sample", np.int64),
+    "particles_body_m": Field((None, 3), "particle centres, body axes from the bus origin [m]",
+                              np.float32),
+    "particles_speed_rel_m_s": Field((None,), "particle speed relative to the bus [m/s]", np.float32),
+}
+
+FIELDS: dict[str, Field] = {**STEP_FIELDS, **DERIVED_FIELDS, **PARTICLE_FIELDS}
+
+# Particle samples: every 5th record (0.5 s at 10 Hz: the grains move mm/s), at most ~2000.
+PARTICLE_STRIDE_MIN = 5
+PARTICLE_SAMPLES_MAX = 2000
+
+
+def allocate(n_rows: int) -> dict[str, np.ndarray]:
+    """Zeroed step-field columns for ``n_rows`` records."""
+    return {name: np.zeros((n_rows, *f.shape), dtype=f.dtype) for name, f in STEP_FIELDS.items()}
+
+
+class ParticleSamples:
+    """The loose bed's particle samples, preallocated: (rows, P, 3) positions and (rows, P) speeds."""
+
+    def __init__(self, n_records: int, n_particles: int):
+        self.stride = max(PARTICLE_STRIDE_MIN, math.ceil(n_records / PARTICLE_SAMPLES_MAX))
+        rows = n_records // self.stride + 2 if n_particles else 0
+        self._pos = np.full((rows, n_particles, 3), np.nan, dtype=np.float32)
+        self._speed = np.full((rows, n_particles), np.nan, dtype=np.float32)
+        self._index: list[int] = []
+
+    def due(self, i_rec: int, last: bool) -> bool:
+        return i_rec % self.stride == 0 or last
+
+    def add(self, i_rec: int, pos_body_m: np.ndarray, speed_m_s: np.ndarray) -> None:
+        n = len(self._index)
+        self._pos[n], self._speed[n] = pos_body_m, speed_m_s
+        self._index.append(i_rec)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The particle fields, or {} when no sample was taken."""
+        n = len(self._index)
+        if not n:
+            return {}
+        return {"particles_record_index": np.array(self._index), "particles_body_m": self._pos[:n],
+                "particles_speed_rel_m_s": self._speed[:n]}
+
+
+def particles_body_state(model: mujoco.MjModel, data: mujoco.MjData, bus_body_id: int,
+                         particle_body_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Particle centres in body axes from the bus origin [m] (P, 3), and their speed
+    relative to the bus [m/s] (P,), at the current state (kinematics done)."""
+    rot = data.xmat[bus_body_id].reshape(3, 3)
+    rel = data.xpos[particle_body_ids] - data.xpos[bus_body_id]
+    bus_dadr = model.jnt_dofadr[model.body_jntadr[bus_body_id]]
+    omega_world = rot @ data.qvel[bus_dadr + 3:bus_dadr + 6]
+    v_bus = data.qvel[bus_dadr:bus_dadr + 3]
+    dofs = model.jnt_dofadr[model.body_jntadr[particle_body_ids]][:, None] + np.arange(3)
+    v = data.qvel[dofs]  # free joints: linear velocity of each centre, world axes
+    v_rel = v - v_bus - cross_rows(np.broadcast_to(omega_world, rel.shape), rel)
+    return rel @ rot, np.linalg.norm(v_rel, axis=1)
+
+
+# ---------------------------------------------------------------- derived records
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between the rows of ``a`` and ``b`` (n, 3) [deg]; NaN where either is zero."""
+    norm = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+    ok = norm > 0
+    cos = np.divide(np.sum(a * b, axis=1), norm, out=np.full(len(a), np.nan), where=ok)
+    # atan2 of |a x b| and a.b keeps small angles accurate, where arccos loses them.
+    sin = np.divide(np.linalg.norm(np.cross(a, b), axis=1), norm, out=np.full(len(a), np.nan), where=ok)
+    angle = np.full(len(a), np.nan)
+    angle[ok] = np.rad2deg(np.arctan2(sin[ok], cos[ok]))
+    return angle
+
+
+def wobble_deg(axis_eci: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
+    """Wobble of a body axis about its mean inertial direction [deg], (n,).
+
+    ``axis_eci`` (n, 3) is the unit axis (body x) in ECI at times ``t_s`` (n,)
+    [s], equally spaced. Its mean direction at each time is the normalised mean
+    over a centred window of ``window_s`` (one spin period: any coning about a
+    fixed direction averages out over it), shortened at the ends of the run.
+    For a pure spin about body x the axis is fixed and the wobble is zero; for
+    a torque-free axisymmetric body coning at half-angle theta about its
+    momentum it is theta.
+    """
+    n = len(t_s)
+    if n < 2:
+        return np.zeros(n)
+    half = max(1, int(round(0.5 * window_s / float(t_s[1] - t_s[0]))))
+    csum = np.vstack([np.zeros((1, 3)), np.cumsum(axis_eci, axis=0)])
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    mean = csum[hi] - csum[lo]
+    return angle_deg(axis_eci, mean)
+
+
+def _cone_deg(omega: np.ndarray) -> np.ndarray:
+    return np.rad2deg(np.arctan2(np.linalg.norm(omega[:, 1:], axis=1), omega[:, 0]))
+
+
+def derived_records(records: dict[str, np.ndarray], environment, wheel_max_speed_rpm: float,
+                    wobble_window_s: float) -> dict[str, np.ndarray]:
+    """The derived fields of a run, computed vectorised from its step fields.
+
+    ``environment`` is the run's ``OrbitEnvironment``; ``wobble_window_s`` one
+    period of the spin target [s].
+    """
+    t = records["t_s"]
+    if len(t) == 0:
+        return {}
+    env = environment.at_times(t)
+    q_bi = records["q_bi_wxyz"]
+    q_bo = quat_mul_wxyz(quat_conj_wxyz(env["q_oi_wxyz"]), q_bi)
+    q_bo *= np.where(q_bo[:, :1] < 0, -1.0, 1.0)
+    rot_bi = quat_to_matrix_wxyz(q_bi)
+    omega_oi_body = np.einsum("nji,nj->ni", rot_bi, env["omega_oi_eci_rad_s"])
+    r = env["r_eci_m"]
+    omega = records["omega_bi_body_rad_s"]
+    omega_bo = omega - omega_oi_body
+    moments, axes = np.linalg.eigh(records["inertia_body_kgm2"])
+    major = axes[:, :, 2]  # eigh sorts ascending: the major axis is the last column
+    # The gravity the bed feels in the bus: centrifugal -omega x (omega x rho) and tangential
+    # -omega_dot x rho at its centre, rho from the system CoM (the spin axis passes through it).
+    rho = records["regolith_com_body_m"] - records["com_body_m"]
+    centrifugal = -np.cross(omega, np.cross(omega, rho))
+    omega_dot = np.gradient(omega, t, axis=0) if len(t) > 1 else np.zeros_like(omega)
+    # A perfect spin about body x pulls the bed straight out from the axis, along rho_yz.
+    ideal = rho * np.array([0.0, 1.0, 1.0])
+    return {
+        "q_bo_wxyz": q_bo,
+        "omega_bo_body_rad_s": omega_bo,
+        "euler321_bo_rad": euler321_from_matrix(quat_to_matrix_wxyz(q_bo)),
+        "nadir_body": np.einsum("nji,nj->ni", rot_bi, -r / np.linalg.norm(r, axis=1)[:, None]),
+        "principal_moments_kgm2": moments,
+        "major_axis_tilt_deg": np.rad2deg(np.arctan2(np.linalg.norm(major[:, 1:], axis=1),
+                                                     np.abs(major[:, 0]))),
+        "coning_deg": _cone_deg(omega),
+        "coning_bo_deg": _cone_deg(omega_bo),
+        "wheel_speed_margin_rpm": wheel_max_speed_rpm - np.abs(records["wheel_speed_rpm"]),
+        "wobble_deg": wobble_deg(rot_bi[:, :, 0], t, wobble_window_s),
+        "bed_centrifugal_accel_m_s2": np.linalg.norm(centrifugal, axis=1),
+        "bed_gravity_direction_error_deg": angle_deg(centrifugal, ideal),
+        "bed_tangential_accel_m_s2": np.linalg.norm(np.cross(omega_dot, rho), axis=1),
+    }

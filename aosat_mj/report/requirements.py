@@ -1,0 +1,174 @@
+"""The paper's Table 1 requirements, pass or fail per run, and the worst runs on each."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from aosat_mj.metrics import CONE_HALF_ANGLE_DEG, DETUMBLE_LIMIT_ORBITS, SETTLE_LIMIT_S, SPIN_TOLERANCE
+from aosat_mj.report.folder import Batch, as_float
+from aosat_mj.report.statistics import wilson_interval
+
+DEFAULT_SPIN_RATE_RPM = 1.0  # Table 1 req. 5: 1 rpm about body x
+N_WORST = 3
+
+
+@dataclass(frozen=True)
+class WorstSpec:
+    """How to rank the runs on one metric: larger ``key`` is worse, NaN worst of all."""
+
+    column: str
+    ranked_by: str
+    key: Callable[[Batch], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """One requirement's pass/fail per run (``met`` is None when not assessed)."""
+
+    id: str
+    title: str
+    rule: str
+    met: np.ndarray | None  # (n_rows,) bool
+    note: str | None
+    worst: tuple[WorstSpec, ...]
+
+
+def _null_in_every_ok_run(batch: Batch, ok: np.ndarray, column: str) -> bool:
+    return bool(ok.any()) and not np.isfinite(batch.numeric(column)[ok]).any()
+
+
+def _no_phase_note(columns: list[str]) -> str:
+    names = " and ".join(columns)
+    return f"{names}: the scenario has no such phase (not assessed)"
+
+
+def scenario_phases(batch: Batch) -> dict[str, bool] | None:
+    """Which phases the batch's base scenario flies, from ``batch.json``; None if unknown.
+
+    A phase is flown when the scenario starts in that mode or an event commands it
+    before the runs end (``[set]`` may override the initial mode). Where it is flown, a null metric is a
+    run that never met the requirement (e.g. never de-tumbled): a fail, never "not
+    assessed", even if every run fails.
+    """
+    sweep = batch.meta.get("sweep") if isinstance(batch.meta, dict) else None
+    base = sweep.get("base_scenario") if isinstance(sweep, dict) else None
+    if not isinstance(base, dict):
+        return None
+    initial = (base.get("initial") or {}).get("mode", "off")
+    initial = (sweep.get("set") or {}).get("initial.mode", initial)
+    # Commands after the runs' end (a --quick duration) are not flown.
+    duration = sweep.get("duration_s") or (base.get("scenario") or {}).get("duration_s", math.inf)
+    commanded = {e.get("value") for e in base.get("events") or []
+                 if isinstance(e, dict) and as_float(e.get("t_s")) < duration}
+    flown = {initial} | commanded
+    return {"detumble": "detumble" in flown, "spin": "spin" in flown, "despin": "despin" in flown}
+
+
+def requirements(batch: Batch) -> list[Requirement]:
+    """The requirements this batch's columns define (module docstring), in Table 1 order."""
+    ok = np.array([s == "ok" for s in batch.text("status")], dtype=bool)
+    reqs: list[Requirement] = []
+    phases = scenario_phases(batch)
+    phase_of = {"out.detumble_time_orbits": "detumble", "out.spin_rate_rpm": "spin",
+                "out.spin_settle_time_s": "spin", "out.despin_settle_time_s": "despin"}
+
+    def no_phase(column) -> bool:
+        if phases is not None and column in phase_of:
+            return not phases[phase_of[column]]
+        return _null_in_every_ok_run(batch, ok, column)
+
+    def add(rid, title, rule, columns, met, worst):
+        absent = [c for c in columns if no_phase(c)]
+        if absent:
+            reqs.append(Requirement(rid, title, rule, None, _no_phase_note(absent), ()))
+        else:
+            reqs.append(Requirement(rid, title, rule, ok & met, None, tuple(worst)))
+
+    def larger(column):
+        return WorstSpec(column, column.removeprefix("out."), lambda b: b.numeric(column))
+
+    c = "out.detumble_time_orbits"
+    if batch.has(c):
+        add("R3", "de-tumble below 0.01 rad/s within 6 orbits",
+            f"{c} <= {DETUMBLE_LIMIT_ORBITS:g} (null: fail)", [c],
+            batch.numeric(c) <= DETUMBLE_LIMIT_ORBITS, [larger(c)])
+    c = "out.time_in_cone_5deg_orbits"
+    if batch.has(c):
+        add("R4", f"point body z within a {CONE_HALF_ANGLE_DEG:g} deg half cone", f"{c} not null", [c],
+            np.isfinite(batch.numeric(c)), [larger(c)])
+    c = "out.spin_rate_rpm"
+    if batch.has(c):
+        target, source = _spin_target_rpm(batch)
+
+        def spin_error(b: Batch, target=target) -> np.ndarray:
+            # Relative error; absolute where the target is 0 rpm (no division by zero).
+            scale = np.where(target != 0, np.abs(target), 1.0)
+            return np.abs(b.numeric("out.spin_rate_rpm") - target) / scale
+
+        add("R5", "spin at the target rate about body x",
+            f"abs({c} - target) <= {SPIN_TOLERANCE:.0%} of target, target {source} (null: fail)", [c],
+            np.abs(batch.numeric(c) - target) <= SPIN_TOLERANCE * np.abs(target),
+            [WorstSpec(c, "abs(spin rate - target) / target", spin_error)])
+    settle = [c for c in ("out.spin_settle_time_s", "out.despin_settle_time_s") if batch.has(c)]
+    if settle:
+        absent = [c for c in settle if no_phase(c)]
+        present = [c for c in settle if c not in absent]
+        rule = " and ".join(f"{c} <= {SETTLE_LIMIT_S:g}" for c in settle) + " (null: fail)"
+        if present:
+            met = np.logical_and.reduce([batch.numeric(c) <= SETTLE_LIMIT_S for c in present])
+            note = None if not absent else \
+                f"{' and '.join(absent)}: the scenario has no such phase, that part not assessed"
+            reqs.append(Requirement("R6", "spin and de-spin to steady state within 1 minute", rule,
+                                    ok & met, note, tuple(larger(c) for c in present)))
+        else:
+            reqs.append(Requirement("R6", "spin and de-spin to steady state within 1 minute", rule,
+                                    None, _no_phase_note(absent), ()))
+    c = "out.n_fail_safes"
+    if batch.has(c):
+        add("no-fs", "no fail-safe tripped", f"{c} == 0 (null: fail)", [c],
+            batch.numeric(c) == 0, [larger(c)])
+    reqs.append(Requirement("ran", "the run finished", 'status == "ok"', ok, None, ()))
+    return reqs
+
+
+def _spin_target_rpm(batch: Batch) -> tuple[np.ndarray, str]:
+    """Each run's spin target [rpm] and where it came from.
+
+    ``spin.spin_rate_rpm`` from the run's inputs, or its grid axis; else Table 1's
+    1 rpm. (``mode_manager.spin_rate_rpm`` is a copy of it: the scenario refuses
+    the two to differ.)
+    """
+    for column in ("in.spin.spin_rate_rpm", "grid.spin.spin_rate_rpm"):
+        if batch.has(column):
+            target = batch.numeric(column)
+            return np.where(np.isfinite(target), target, DEFAULT_SPIN_RATE_RPM), column
+    return np.full(batch.n_rows, DEFAULT_SPIN_RATE_RPM), f"{DEFAULT_SPIN_RATE_RPM:g} rpm"
+
+
+def probability(met: np.ndarray | None, rows: np.ndarray) -> dict:
+    n = int(rows.sum())
+    if met is None:
+        return {"met": None, "n": n, "probability": None, "ci95": None}
+    k = int((met & rows).sum())
+    return {"met": k, "n": n, "probability": k / n if n else None, "ci95": list(wilson_interval(k, n))}
+
+
+def worst_cases(batch: Batch, spec: WorstSpec, met: np.ndarray, n: int = N_WORST) -> list[dict]:
+    """The ``n`` worst ok runs on ``spec``: nulls first (by index), then the largest key."""
+    ok = np.array([s == "ok" for s in batch.text("status")], dtype=bool)
+    key = spec.key(batch)
+    rows = np.flatnonzero(ok)
+    never = [int(i) for i in rows if not np.isfinite(key[i])]
+    valued = sorted((int(i) for i in rows if np.isfinite(key[i])), key=lambda i: -key[i])
+    values = batch.numeric(spec.column)
+    out = []
+    for i in (never + valued)[:n]:
+        out.append({"index": batch.columns["index"][i], "seed": batch.text("seed")[i],
+                    "value": None if not np.isfinite(values[i]) else float(values[i]),
+                    "ranked_by": None if not np.isfinite(key[i]) else float(key[i]),
+                    "meets": bool(met[i]), "command": batch.text("command")[i]})
+    return out

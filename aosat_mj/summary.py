@@ -1,0 +1,86 @@
+"""A run's summary: what it flew, how it ended, how well the books balance, and the requirement metrics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aosat_mj.config import MODES, Scenario
+from aosat_mj.metrics import requirement_metrics, spin_quality_metrics
+
+
+@dataclass
+class FlightLog:
+    """What the loop learnt while flying, beyond the records."""
+
+    wall_time_s: float = 0.0
+    impulse_eci_nms: np.ndarray = field(default_factory=lambda: np.zeros(3))  # external torques' impulse
+    physics_steps: int = 0
+    error: str | None = None
+    final_mode: str = ""
+    transitions: list[dict] = field(default_factory=list)
+    refused: list[dict] = field(default_factory=list)
+    loose: bool = False  # a loose bed was flown at some point
+    ledger_check: dict | None = None  # the loose ledger against MuJoCo's subtree quantities
+    release: dict | None = None  # t_s, n_particles, bus_rate_change_rad_s
+
+
+def momentum_drift_rel(records: dict[str, np.ndarray], impulse_eci_nms: np.ndarray) -> float:
+    """|H(end) - H(0) - external impulse| / max |H| [-].
+
+    Relative to the largest momentum in play: |H(0)|, the impulse, or the parts'
+    momenta (a wheel spin-up from rest has H = 0 but |h_wheel| = |h_bus| > 0).
+    Exact when nothing acts; otherwise the impulse of the held disturbances is
+    exact and the coils' is their mean over each hold at the rate of its start
+    (exact for a constant rate).
+    """
+    n = len(records["t_s"])
+    h_end = records["h_total_eci_nms"][-1] if n else np.zeros(3)
+    h0 = records["h_total_eci_nms"][0] if n else np.zeros(3)
+    parts = sum(np.linalg.norm(records[f"h_{p}_eci_nms"], axis=1)
+                for p in ("bus", "wheel", "regolith")) if n else np.zeros(1)
+    scale = max(np.linalg.norm(h0), np.linalg.norm(impulse_eci_nms), float(np.max(parts)), 1e-300)
+    return float(np.linalg.norm(h_end - h0 - impulse_eci_nms) / scale)
+
+
+def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightLog,
+                orbit_period_s: float, control_period_s: float) -> dict:
+    """The summary of a flown run (JSON-able), the requirement metrics included."""
+    sc = scenario
+    omega = records["omega_bi_body_rad_s"]
+    n = len(omega)
+    t_end = float(records["t_s"][-1]) if n else 0.0
+    wall = log.wall_time_s
+    summary = {
+        "scenario": sc.scenario.name,
+        "seed": sc.scenario.seed,
+        "duration_s": t_end,
+        "final_rate_rad_s": float(np.linalg.norm(omega[-1])) if n else None,
+        "final_rate_bo_rad_s": float(np.linalg.norm(records["omega_bo_body_rad_s"][-1])) if n else None,
+        "final_wheel_speed_rpm": float(records["wheel_speed_rpm"][-1]) if n else None,
+        "angular_momentum_drift_rel": momentum_drift_rel(records, log.impulse_eci_nms),
+        "final_mode": log.final_mode,
+        "mode_transitions": list(log.transitions),
+        "refused_commands": list(log.refused),
+        "wall_time_s": wall,
+        "real_time_factor": t_end / wall if wall > 0 else None,
+        "physics_timestep_s": sc.physics.timestep_s,  # at the reference rate, if adaptive
+        "contacts_timestep_s": sc.contacts.timestep_s if log.loose else None,
+        "adaptive_step": sc.physics.adaptive_step,
+        "control_period_s": control_period_s,
+        "integrator": sc.physics.integrator,
+        "n_records": int(len(records["t_s"])),
+        "error": log.error,
+    }
+    if n:
+        summary.update(requirement_metrics(records, MODES, orbit_period_s, sc.spin.spin_rate_rpm))
+        summary.update(spin_quality_metrics(records, MODES, summary["spin_settle_time_s"]))
+    if log.ledger_check is not None:
+        summary["ledger_vs_mujoco"] = {"com_max_diff_m": log.ledger_check["com_m"],
+                                       "h_max_diff_nms": log.ledger_check["h_nms"]}
+    if log.release is not None:
+        summary["release"] = dict(log.release)
+    summary["physics_steps"] = log.physics_steps
+    summary["mean_physics_timestep_s"] = t_end / log.physics_steps if log.physics_steps else None
+    return summary
