@@ -1,16 +1,16 @@
 """Actuator models: three magnetorquer coils and one reaction wheel.
 
-Pure functions of floats and short arrays (STYLE.md section 3); the
+Pure functions of floats and short arrays; the
 simulator owns the state and calls them at the control rate (10-100 Hz for
 hours), so the 3-vector functions work on Python floats rather than paying
 NumPy's per-call overhead on length-3 arrays (``np.cross`` on two 3-vectors
 costs several microseconds, the hand-written product a fraction of one).
 
-Frames: ``body`` is the bus frame B (PHYSICS.md section 2). Units are SI:
+Frames: ``body`` is the bus frame B (docs/physics.md section 2). Units are SI:
 dipole [A m^2], field [T], torque [N m], wheel speed [rad/s] unless named
 ``_rpm``.
 
-Sources: PHYSICS.md section 6; the cross-product dipole law is the usual
+Sources: docs/physics.md section 6; the cross-product dipole law is the usual
 projection of a desired torque onto the plane normal to B (e.g. Markley and
 Crassidis, *Fundamentals of Spacecraft Attitude Determination and Control*,
 2014, chapter 7).
@@ -88,7 +88,7 @@ def magnetorquer_dipole_from_torque(tau_desired_body_nm, b_body_t, max_dipole_am
     """Coil dipole that best produces a desired torque, within the coil limits.
 
     m = (B x tau_d) / |B|^2, then scaled as a whole vector (direction kept)
-    so that no axis exceeds its limit (PHYSICS.md section 6). The torque it
+    so that no axis exceeds its limit (docs/physics.md section 6). The torque it
     gives, m x B = tau_d - (tau_d . B_hat) B_hat before saturation, is the
     part of tau_d perpendicular to B; the parallel part cannot be made by a
     magnetic dipole and is lost.
@@ -172,7 +172,7 @@ def magnetorquer_torque_body_nm(m_body_am2, b_body_t) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ReactionWheelParams:
-    """Reaction wheel on body x, Blue Canyon RWP015 class (PHYSICS.md section 6).
+    """Reaction wheel on body x, Blue Canyon RWP015 class (docs/physics.md section 6).
 
     The rotor's axial inertia (2.39e-5 kg m^2 from 0.015 N m s at 6000 rpm)
     lives in the MJCF model, not here: these are the motor and bearing limits.
@@ -180,7 +180,7 @@ class ReactionWheelParams:
 
     max_torque_nm: float = WHEEL_MAX_TORQUE_NM  # [N m] RWP015 class
     max_speed_rpm: float = WHEEL_MAX_SPEED_RPM  # [rpm] RWP015 class: 0.015 N m s at 6000 rpm
-    # [N m] bearing Coulomb friction; off by default. PHYSICS.md gives ~5e-5 N m
+    # [N m] bearing Coulomb friction; off by default. docs/physics.md section 6 gives ~5e-5 N m
     # as typical for a wheel of this class.
     coulomb_friction_nm: float = 0.0
     viscous_friction_nm_per_rad_s: float = 0.0  # [N m / (rad/s)] off by default
@@ -216,7 +216,7 @@ def wheel_motor_torque_nm(command_nm: float, wheel_speed_rad_s: float,
     The command is clipped to +-``max_torque_nm``. At or past the speed limit
     (|w| >= max speed) a command that would speed the rotor up further in the
     direction it turns (command * w > 0) gives zero; one that slows it passes.
-    The reaction on the bus is the negative of this torque (PHYSICS.md
+    The reaction on the bus is the negative of this torque (docs/physics.md
     section 6: the paper's tau_rw of Eq. 17 is the torque on the bus).
 
     Parameters

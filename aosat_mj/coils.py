@@ -3,7 +3,7 @@
 A dipole fixed in the body in a field fixed in inertial space gives a torque
 that turns with the body: at 35 rpm and a 10 Hz control rate the body turns
 0.6 rad while one command is held, so the torque must follow the attitude
-within the hold (PHYSICS.md section 10), and Python must stay out of the
+within the hold (docs/physics.md section 10), and Python must stay out of the
 physics steps. MuJoCo has no magnetic dipole, but it has the same structure
 in gravity: a body-fixed lever arm in a uniform world-fixed field.
 

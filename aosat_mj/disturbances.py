@@ -2,16 +2,17 @@
 
 All of them are small and external; the simulator applies them to MuJoCo
 bodies. Each acts about the *current* system centre of mass, which moves
-when the regolith moves (PHYSICS.md section 5), so the centre of mass is an
+when the regolith moves (docs/physics.md section 5), so the centre of mass is an
 argument, never a constant.
 
 Frames: ``world`` has ECI axes with its origin at the system centre of mass
-at t0 (PHYSICS.md section 2); ``eci`` is ECI; ``body`` is the bus frame B.
+at t0 (docs/physics.md section 2); ``eci`` is ECI; ``body`` is the bus frame B.
 MuJoCo's ``xfrc_applied`` takes a force and a torque in world axes at each
 body's centre of mass, which is what ``gravity_gradient_per_body`` returns.
 
-Sources: the paper's Eqs. 8-12 (``reference/aosat1_acs_paper.md``) with the
-corrections of PHYSICS.md sections 5 and 8; Wertz (ed.), *Spacecraft
+Sources: the paper's Eqs. 8-12 (Nallapu, Shah, Asphaug and Thangavelautham,
+"Attitude Control of the Asteroid Origins Satellite 1 (AOSAT 1)") with the
+corrections of docs/physics.md sections 5 and 8; Wertz (ed.), *Spacecraft
 Attitude Determination and Control* (1978), section 17.2, for the
 flat-plate solar pressure and drag models.
 """
@@ -32,7 +33,7 @@ from aosat_mj.rotations import cross3
 # pressure_n_m2 = SOLAR_PRESSURE_N_M2 * (AU / d)^2 where that matters.
 SOLAR_PRESSURE_N_M2 = SOLAR_IRRADIANCE_W_M2 / SPEED_OF_LIGHT_M_S
 
-DRAG_COEFFICIENT = 2.2  # [-] flat-plate free-molecular value, PHYSICS.md section 5
+DRAG_COEFFICIENT = 2.2  # [-] flat-plate free-molecular value, docs/physics.md section 5
 
 # Optical coefficients of the bus faces (assumption): the 3U faces are taken
 # as covered by triple-junction GaAs cells under a cover glass, whose solar
@@ -69,7 +70,7 @@ def gravity_gradient_per_body(r_cm_eci_m, x_world_m, x_cm_world_m, mass_kg, iner
     """Tidal force and gravity-gradient torque on each body of a cluster.
 
     Applied per body, so that a shifting mass (loose regolith) feels the
-    gradient where it is (PHYSICS.md section 5). With R the orbit position of
+    gradient where it is (docs/physics.md section 5). With R the orbit position of
     the system centre of mass and rho_k = x_k - x_cm,
 
         F_k = -(mu m_k / |R|^3) (rho_k - 3 (R_hat . rho_k) R_hat)
@@ -279,7 +280,7 @@ def drag_force_torque_body(v_rel_body_m_s, density_kg_m3, facets: Facets, com_bo
     com_body_m : array_like of shape (3,)
         System centre of mass from the bus origin, body axes [m].
     cd : float
-        Drag coefficient [-] (default 2.2, PHYSICS.md section 5).
+        Drag coefficient [-] (default 2.2, docs/physics.md section 5).
 
     Returns
     -------
@@ -332,7 +333,7 @@ def srp_force_torque_body(sun_dir_body, facets: Facets, com_body_m,
         F_i = -P A_i cos_i [(1 - c_s) s_hat + 2 (c_s cos_i + c_d / 3) n_i]
 
     at its centroid: absorbed and diffusely reflected light push away from the
-    Sun, specular and diffuse reflection push along -n_i. This is PHYSICS.md
+    Sun, specular and diffuse reflection push along -n_i. This is docs/physics.md
     section 5's form, with the parenthesis the paper's Eq. 10 drops (Wertz
     1978, section 17.2). The torque is about the system centre of mass. Same
     assumptions as ``drag_force_torque_body``: no self-shadowing (exact for
@@ -420,7 +421,7 @@ def srp_force_torque_body(sun_dir_body, facets: Facets, com_body_m,
 def residual_dipole_torque_body_nm(m_res_body_am2, b_body_t) -> np.ndarray:
     """Torque of the spacecraft's residual magnetic dipole, m_res x B.
 
-    Optional disturbance (PHYSICS.md section 5). A CubeSat's residual dipole
+    Optional disturbance (docs/physics.md section 5). A CubeSat's residual dipole
     (current loops in the harness and panels, magnetised parts) is commonly
     assumed to be of order 1e-3 to 1e-2 A m^2; at 30 uT that is 3e-8 to
     3e-7 N m, comparable to drag.

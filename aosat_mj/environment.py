@@ -144,7 +144,7 @@ def magnetic_field_ecef_t(r_ecef_m, decimal_year):
 
     B(r) = B0 (a/|r|)^3 [3 (m.r_hat) r_hat - m], minus the gradient of the
     degree-1 IGRF potential a (a/r)^2 (g10 cos(theta) + (g11 cos(phi) +
-    h11 sin(phi)) sin(theta)) (PHYSICS.md section 4). It points north at the
+    h11 sin(phi)) sin(theta)) (docs/physics.md section 4). It points north at the
     magnetic equator (magnitude B0 (a/r)^3) and into the Earth near the
     geographic north pole (2 B0 (a/r)^3 at the geomagnetic pole).
 
@@ -243,7 +243,7 @@ def in_eclipse_cylindrical(r_eci_m, s_hat_eci):
 
     In shadow when r.s < 0 (behind the Earth) and |r - (r.s) s| < R_E (inside
     the cylinder of radius R_E along the Sun line); no penumbra
-    (PHYSICS.md section 5).
+    (docs/physics.md section 5).
 
     Parameters
     ----------

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from aosat_mj.constants import RAD_S_PER_RPM
+
 # The requirements of the paper's Table 1, defined here once.
 RATE_LIMIT_RAD_S = 0.01  # req. 3: de-tumbled below 0.01 rad/s (also the de-spin target)
 DETUMBLE_LIMIT_ORBITS = 6.0  # req. 3: ... within 6 orbits
@@ -88,7 +90,7 @@ def requirement_metrics(records: dict, modes: tuple[str, ...], orbit_period_s: f
         out["time_in_cone_5deg_orbits"] = None
 
     # Req. 5-6: spin to the target within 2 % within a minute, and hold it.
-    target = spin_rate_rpm * np.pi / 30.0
+    target = spin_rate_rpm * RAD_S_PER_RPM
     spin = mode_intervals(mode, modes.index("spin"))
     out["spin_settle_time_s"] = out["spin_rate_rpm"] = None
     if spin:
@@ -141,13 +143,18 @@ def spin_quality_metrics(records: dict, modes: tuple[str, ...], spin_settle_time
       bed during the spin-up over the held centrifugal one (how hard the
       spin-up shoves the bed sideways, against its working gravity);
     - ``energy_dissipated_bed_j``: what the bed dissipated by the end of the run,
-      and ``spinup_energy_dissipated_bed_j`` during the spin-up.
+      and ``spinup_energy_dissipated_bed_j`` during the spin-up;
+    - ``jxx_spin_max_kgm2``: the largest system J_xx of the spin mode (what the
+      wheel must hold, times the rate, after a spin from rest);
+    - ``bed_radius_m``: the mean distance of the bed's centre from body x through
+      the system centre of mass in the held spin (the centrifuge's arm).
 
     Every value is None where the run has no such phase.
     """
-    out = dict.fromkeys(("peak_coning_deg", "peak_coning_bo_deg", "peak_wobble_deg", "bed_gravity_m_s2", "bed_gravity_variation",
+    out = dict.fromkeys(("peak_coning_deg", "peak_coning_bo_deg", "peak_wobble_deg", "bed_gravity_m_s2",
+                         "bed_gravity_variation",
                          "bed_gravity_direction_error_max_deg", "spinup_tangential_to_centrifugal",
-                         "spinup_energy_dissipated_bed_j"))
+                         "spinup_energy_dissipated_bed_j", "jxx_spin_max_kgm2", "bed_radius_m"))
     t = records["t_s"]
     if len(t) == 0:
         return {**out, "peak_major_axis_tilt_deg": None, "min_wheel_margin_rpm": None,
@@ -159,6 +166,7 @@ def spin_quality_metrics(records: dict, modes: tuple[str, ...], spin_settle_time
     if not spin:
         return out
     start, stop = spin[0]
+    out["jxx_spin_max_kgm2"] = float(np.max(records["inertia_body_kgm2"][start:stop, 0, 0]))
     t_held = t[start] + (spin_settle_time_s if spin_settle_time_s is not None else 60.0)
     held = np.zeros(len(t), dtype=bool)
     held[start:stop] = t[start:stop] >= t_held - 1e-9
@@ -168,6 +176,8 @@ def spin_quality_metrics(records: dict, modes: tuple[str, ...], spin_settle_time
         out["peak_coning_deg"] = _max_or_none(records["coning_deg"][held])
         out["peak_coning_bo_deg"] = _max_or_none(records["coning_bo_deg"][held])
         out["peak_wobble_deg"] = _max_or_none(records["wobble_deg"][held])
+        rho = records["regolith_com_body_m"][held] - records["com_body_m"][held]
+        out["bed_radius_m"] = float(np.mean(np.hypot(rho[:, 1], rho[:, 2])))
         g = records["bed_centrifugal_accel_m_s2"][held]
         out["bed_gravity_m_s2"] = float(np.mean(g))
         out["bed_gravity_variation"] = float(np.std(g) / np.mean(g)) if np.mean(g) > 0 else None

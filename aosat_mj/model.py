@@ -1,8 +1,7 @@
 """The AOSAT-1 MuJoCo model: variants built through ``mujoco.MjSpec``, and mass properties.
 
 The MJCF in ``models/aosat1.xml`` holds the rigid bus with its regolith stowed.
-What varies per run is added here by editing the spec before compiling
-(STYLE.md section 5):
+What varies per run is added here by editing the spec before compiling:
 
 - ``StowedRegolith``: the 9 x 9 x 2 cm block at z = +14 cm, optionally of another mass;
 - ``LumpedRegolith``: the regolith as a point mass anywhere in the chamber (the
@@ -61,7 +60,7 @@ class LumpedRegolith:
 
 @dataclass(frozen=True)
 class LooseRegolith:
-    """N loose spherical "super-particles" standing for the crushed meteorite (PHYSICS.md section 9).
+    """N loose spherical "super-particles" standing for the crushed meteorite (docs/physics.md section 9).
 
     Radii are ``r_i = r_mean * u_i`` with ``u_i`` uniform in
     ``[1 - radius_spread, 1 + radius_spread]`` (seeded). Each particle's mass is

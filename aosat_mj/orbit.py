@@ -1,6 +1,6 @@
 """Keplerian two-body orbit and the orbit frame O.
 
-Frames (PHYSICS.md section 2): ECI is the inertial equator-and-equinox frame
+Frames (docs/physics.md section 2): ECI is the inertial equator-and-equinox frame
 (taken as mean-of-date, see ``environment``); the orbit frame O has
 o3 = -r/|r| (nadir), o2 = -(r x v)/|r x v| (negative orbit normal) and
 o1 = o2 x o3 (along-track). Time ``t_s`` is seconds since the orbit epoch.
@@ -59,7 +59,7 @@ class OrbitElements:
 
         With e = 0 the perigee is placed at the ascending node, so the
         argument of latitude at the epoch is the mean anomaly.
-        Defaults: ISS deployment, 400 km, 51.6 deg (PHYSICS.md section 3).
+        Defaults: ISS deployment, 400 km, 51.6 deg (docs/physics.md section 3).
         """
         return cls(R_EARTH_EQ_M + altitude_m, 0.0, inclination_rad, raan_rad,
                    0.0, arg_latitude_rad)
@@ -148,7 +148,7 @@ class TwoBodyOrbit:
         self.elements = elements
         a, e = elements.semi_major_axis_m, elements.eccentricity
         self.mean_motion_rad_s = float(mean_motion_rad_s(a))  # [rad/s]
-        self.period_s = _TWO_PI / self.mean_motion_rad_s  # [s]
+        self.period_s = float(orbital_period_s(a))  # [s]
         # Perifocal (P, Q, W) to ECI: ROT3(-raan) ROT1(-i) ROT3(-argp), Vallado Alg. 10.
         rot_pqw_to_eci = (_rot_z(elements.raan_rad) @ _rot_x(elements.inclination_rad)
                           @ _rot_z(elements.arg_perigee_rad))
@@ -185,20 +185,10 @@ class TwoBodyOrbit:
         return r_eci_m, v_eci_m_s
 
 
-def propagate_two_body(elements: OrbitElements, t_s):
-    """Two-body position [m] and velocity [m/s] in ECI at ``t_s`` [s].
-
-    Convenience wrapper of ``TwoBodyOrbit(elements).state_eci(t_s)``; build a
-    ``TwoBodyOrbit`` once instead when sampling repeatedly. Shapes (3,) for a
-    scalar ``t_s``, (N, 3) for ``t_s`` of shape (N,).
-    """
-    return TwoBodyOrbit(elements).state_eci(t_s)
-
-
 def rot_orbit_to_eci(r_eci_m, v_eci_m_s):
     """Rotation matrix from the orbit frame O to ECI.
 
-    Its columns are o1, o2, o3 in ECI (PHYSICS.md section 2), so
+    Its columns are o1, o2, o3 in ECI (docs/physics.md section 2), so
     ``v_eci = R @ v_orbit``.
 
     Parameters

@@ -4,10 +4,11 @@ Every file is written to a temporary name beside its target and renamed into
 place (``os.replace`` is atomic on POSIX), so an interrupted write never
 leaves a half-written file where a good one was.
 
-Parquet layout: one row per record, one column per scalar. Vectors get
-``_x``/``_y``/``_z`` suffixes (``omega_bi_body_rad_s_x``), quaternions
-``_w``/``_x``/``_y``/``_z`` (``q_bi_wxyz_w``, scalar first as in MuJoCo), the
-inertia tensor ``_xx`` ... ``_zz``. The file's
+Parquet layout: one row per record, one column per scalar component, named
+by the record schema (``aosat_mj.records``): vectors get ``_x``/``_y``/``_z``
+suffixes (``omega_bi_body_rad_s_x``), quaternions ``_w``/``_x``/``_y``/``_z``
+(``q_bi_wxyz_w``, scalar first as in MuJoCo), the inertia tensor ``_xx`` ...
+``_zz``. The file's
 metadata holds the summary and the resolved scenario as JSON. The loose bed's
 particles, sampled at their own records (``particles_record_index``), go to the
 npz and the Rerun recording only.
@@ -24,31 +25,28 @@ from typing import Mapping
 import numpy as np
 
 from aosat_mj.errors import ConfigError
-
-_XYZ = ("x", "y", "z")
-_WXYZ = ("w", "x", "y", "z")
+from aosat_mj.records import FIELDS, components_of
 
 
 def flatten_records(records: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """One 1-D column per scalar component, named as the module docstring says."""
+    """One 1-D column per scalar component, named by ``aosat_mj.records`` (module docstring).
+
+    A key the schema does not know is flattened by its shape alike. Per-particle
+    arrays (n, P, ...) have no flat columns: they go to the npz and the Rerun recording.
+    """
     columns: dict[str, np.ndarray] = {}
     for name, values in records.items():
         if name.startswith("particles_"):  # sampled at their own records: npz and .rrd only
             continue
         values = np.asarray(values)
+        known = FIELDS.get(name)
+        suffixes = known.components if known is not None else components_of(values.shape[1:])
         if values.ndim == 1:
             columns[name] = values
-        elif values.ndim == 2:
-            suffixes = (_WXYZ if values.shape[1] == 4 else _XYZ if values.shape[1] == 3
-                        else [str(i) for i in range(values.shape[1])])
-            for j, s in enumerate(suffixes):
-                columns[f"{name}_{s}"] = values[:, j]
-        elif values.ndim == 3 and values.shape[1:] == (3, 3):
-            for i, a in enumerate(_XYZ):
-                for j, b in enumerate(_XYZ):
-                    columns[f"{name}_{a}{b}"] = values[:, i, j]
-        else:  # e.g. particle positions (n, P, 3): kept whole in npz only
-            continue
+        elif suffixes:
+            flat = values.reshape(len(values), -1)
+            for j, suffix in enumerate(suffixes):
+                columns[f"{name}_{suffix}"] = flat[:, j]
     return columns
 
 

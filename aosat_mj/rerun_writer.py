@@ -1,7 +1,7 @@
 """Rerun recording (.rrd) of a finished simulation run.
 
 The writer reads the record arrays that the simulator emits and never
-touches the simulator (STYLE.md, rule 10: logging watches, it never steers).
+touches the simulator: logging watches, it never steers.
 Everything is sent column by column (``send_columns``), so a run of 60 000
 records is written in well under a second; no viewer is ever spawned.
 
@@ -10,8 +10,8 @@ Frames and conventions
 ``world`` is ECI. ``world/body`` carries the attitude q_bi (body to ECI) as
 a Transform3D, so everything logged under it is in body axes and turns with
 the bus. Quaternions arrive MuJoCo-style, scalar first (wxyz); Rerun wants
-scalar last (xyzw), and this module is the only place that converts
-(STYLE.md, rule 2). Time is the duration timeline ``sim_time`` [s].
+scalar last (xyzw), and ``rerun_style.wxyz_to_xyzw`` is the only place that converts.
+Time is the duration timeline ``sim_time`` [s].
 
 Entity tree
 -----------
@@ -62,172 +62,20 @@ rigid run broadcasts one value), and at the decimated 3D frames otherwise.
 
 from __future__ import annotations
 
-import math
 import os
 import uuid
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 
 from aosat_mj.recording import atomic_write
+from aosat_mj.rerun_style import (  # noqa: F401 (the helpers are re-exported for callers)
+    DISTURBANCE_SERIES, MAX_FRAMES_3D, MOMENTUM_SERIES, PRINCIPAL_AXES_STYLE, PRINCIPAL_AXIS_SCALE,
+    RECORD_SHAPES, REGOLITH_RGB, TIMELINE, XYZ_COLORS, blueprint, decimation_indices, principal_axes_body,
+    rotation_z_to_xyzw, speed_colors_rgb, wxyz_to_xyzw,
+)
 from aosat_mj.rotations import quat_mul_wxyz
-
-TIMELINE = "sim_time"  # duration timeline [s]
-MAX_FRAMES_3D = 2000  # default cap on the 3D frames (see write_rrd)
-PRINCIPAL_AXIS_SCALE = 0.3  # principal-axis arrow / longest bus edge: 0.1 m on the 3U bus
-
-_RED, _GREEN, _BLUE = (230, 57, 70), (56, 176, 0), (58, 110, 230)
-_XYZ_COLORS = [_RED, _GREEN, _BLUE]
-_REGOLITH_RGB = (160, 120, 60)
-_DISTURBANCES = {  # record key -> (entity name, series colour)
-    "tau_gg_body_nm": ("gg", (160, 82, 45)),
-    "tau_drag_body_nm": ("drag", (0, 150, 150)),
-    "tau_srp_body_nm": ("srp", (230, 160, 0)),
-    "tau_res_body_nm": ("res", (150, 60, 180)),
-}
-_MOMENTA = {
-    "h_total_eci_nms": ("total", (20, 20, 20)),
-    "h_bus_eci_nms": ("bus", _BLUE),
-    "h_wheel_eci_nms": ("wheel", _RED),
-    "h_regolith_eci_nms": ("regolith", _REGOLITH_RGB),
-}
-# Principal axes, eigh order (ascending moment); colours apart from the body
-# axes (red, green, blue), B (magenta), Sun (amber) and nadir (teal).
-_PRINCIPAL = (("minor", (150, 150, 255)), ("intermediate", (255, 140, 0)),
-              ("major", (120, 0, 60)))
-# Trailing shape of each record, after the first (time) dimension; None is
-# "any" (the particle count P).
-_SHAPES: dict[str, tuple] = {
-    "t_s": (),
-    "q_bi_wxyz": (4,),
-    "q_bo_wxyz": (4,),
-    "omega_bi_body_rad_s": (3,),
-    "omega_bo_body_rad_s": (3,),
-    "euler321_bo_rad": (3,),
-    "wheel_speed_rpm": (),
-    "wheel_torque_nm": (),
-    "dipole_cmd_body_am2": (3,),
-    "tau_mtq_body_nm": (3,),
-    **{key: (3,) for key in _DISTURBANCES},
-    "b_body_t": (3,),
-    "sun_body": (3,),
-    "nadir_body": (3,),
-    "eclipse": (),
-    "mode": (),
-    "com_body_m": (3,),
-    "regolith_com_body_m": (3,),
-    "inertia_body_kgm2": (3, 3),
-    "major_axis_tilt_deg": (),
-    "coning_deg": (),
-    **{key: (3,) for key in _MOMENTA},
-    "kinetic_energy_j": (),
-    "particles_body_m": (None, 3),
-    "particles_speed_rel_m_s": (None,),
-    "particles_record_index": (),
-}
-# Viridis at six stops, so that particle colours need no matplotlib.
-_VIRIDIS_RGB = np.array([[68, 1, 84], [65, 68, 135], [42, 120, 142],
-                         [34, 168, 132], [122, 209, 81], [253, 231, 37]], dtype=float)
-
-
-def wxyz_to_xyzw(q_wxyz):
-    """Reorder quaternions from scalar-first (MuJoCo) to scalar-last (Rerun).
-
-    Parameters
-    ----------
-    q_wxyz : array_like of shape (..., 4)
-        Quaternions (w, x, y, z).
-
-    Returns
-    -------
-    ndarray of shape (..., 4)
-        The same quaternions as (x, y, z, w); values are not normalised.
-    """
-    q = np.asarray(q_wxyz, dtype=float)
-    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
-
-
-def decimation_indices(n: int, max_frames: int) -> np.ndarray:
-    """Indices of at most about ``max_frames`` evenly strided records.
-
-    Stride ceil(n / max_frames); the last record is always kept, so the 3D
-    view ends on the final state (hence up to ``max_frames + 1`` indices).
-    """
-    if max_frames < 1:
-        raise ValueError(f"max_frames = {max_frames!r}: must be >= 1")
-    stride = max(1, math.ceil(n / max_frames))
-    return np.unique(np.r_[np.arange(0, n, stride), n - 1])
-
-
-def speed_colors_rgb(speed_m_s, speed_max_m_s: float) -> np.ndarray:
-    """Viridis colours for speeds, 0 (dark blue) to ``speed_max_m_s`` (yellow).
-
-    Parameters
-    ----------
-    speed_m_s : array_like
-        Speeds [m/s], any shape; NaN maps to grey.
-    speed_max_m_s : float
-        Speed at the top of the scale [m/s], > 0.
-
-    Returns
-    -------
-    ndarray of uint8, shape (*speed_m_s.shape, 3)
-    """
-    s = np.asarray(speed_m_s, dtype=float)
-    frac = np.clip(s / speed_max_m_s, 0.0, 1.0)
-    stops = np.linspace(0.0, 1.0, len(_VIRIDIS_RGB))
-    rgb = np.stack([np.interp(frac, stops, _VIRIDIS_RGB[:, c]) for c in range(3)], axis=-1)
-    rgb[np.isnan(s)] = 128.0
-    return np.round(rgb).astype(np.uint8)
-
-
-def principal_axes_body(inertia_body_kgm2) -> tuple[np.ndarray, np.ndarray]:
-    """Principal moments and axes of inertia tensors, each axis signed for display.
-
-    Parameters
-    ----------
-    inertia_body_kgm2 : array_like of shape (..., 3, 3)
-        Symmetric inertia tensors [kg m^2], body axes (only the lower
-        triangle is read, as by ``np.linalg.eigh``).
-
-    Returns
-    -------
-    moments_kgm2 : ndarray of shape (..., 3)
-        Principal moments [kg m^2], ascending: minor, intermediate, major.
-    axes_body : ndarray of shape (..., 3, 3)
-        Column k is the unit axis of ``moments_kgm2[..., k]``, body axes.
-
-    Notes
-    -----
-    An eigenvector's sign is arbitrary, and LAPACK may flip it from one
-    tensor to the next; each axis is signed here so that its largest-magnitude
-    component is positive, so that arrows do not flip between records. Two
-    cases stay ambiguous, by nature: two equal moments (any axis in their
-    plane is principal) and an axis with two components of equal magnitude
-    (rounding picks the one that decides the sign).
-    """
-    moments_kgm2, axes_body = np.linalg.eigh(np.asarray(inertia_body_kgm2, dtype=float))
-    row = np.argmax(np.abs(axes_body), axis=-2)[..., None, :]  # (..., 1, 3): per column
-    largest = np.take_along_axis(axes_body, row, axis=-2)
-    return moments_kgm2, np.where(largest < 0.0, -axes_body, axes_body)
-
-
-def _rotation_z_to_xyzw(axis) -> np.ndarray:
-    """Quaternion (xyzw) of the shortest rotation taking +z onto ``axis``.
-
-    Rerun's cylinders have their axis along their local z.
-    """
-    a = np.asarray(axis, dtype=float)
-    a = a / np.linalg.norm(a)
-    z = np.array([0.0, 0.0, 1.0])
-    cos_angle = float(np.dot(z, a))
-    if cos_angle < -1.0 + 1e-12:  # antiparallel: any perpendicular axis, half a turn
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    # Half-angle form: q = (z x a, 1 + z.a), normalised; exact for a = z too.
-    q = np.r_[np.cross(z, a), 1.0 + cos_angle]
-    return q / np.linalg.norm(q)
 
 
 def _check_records(records: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndarray], int]:
@@ -235,7 +83,7 @@ def _check_records(records: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndar
     for key in ("t_s", "q_bi_wxyz"):
         if key not in records:
             raise KeyError(f"records lacks {key!r}, which write_rrd needs")
-    arrays = {key: np.asarray(records[key]) for key in _SHAPES if key in records}
+    arrays = {key: np.asarray(records[key]) for key in RECORD_SHAPES if key in records}
     t_s = arrays["t_s"]
     if t_s.ndim != 1 or t_s.size == 0:
         raise ValueError(f"t_s has shape {t_s.shape}: must be (n,) with n >= 1")
@@ -249,7 +97,7 @@ def _check_records(records: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndar
     # Particles may be sampled at fewer records than the rest: particles_record_index (m,).
     n_particles_rows = (len(arrays["particles_record_index"]) if "particles_record_index" in arrays
                         else n)
-    for key, trailing in _SHAPES.items():
+    for key, trailing in RECORD_SHAPES.items():
         if key not in arrays:
             continue
         shape = arrays[key].shape
@@ -320,10 +168,10 @@ def _log_geometry(w: _Writer, geometry: Mapping, scale_m: float) -> None:
     rec = w.rec
     radius_m = 0.012 * scale_m
     eye3 = np.eye(3)
-    rec.log("world/eci_axes", rr.Arrows3D(vectors=1.3 * scale_m * eye3, colors=_XYZ_COLORS,
+    rec.log("world/eci_axes", rr.Arrows3D(vectors=1.3 * scale_m * eye3, colors=XYZ_COLORS,
                                           radii=0.5 * radius_m, labels=["X_eci", "Y_eci", "Z_eci"]),
             static=True, strict=True)
-    rec.log("world/body/axes", rr.Arrows3D(vectors=0.6 * scale_m * eye3, colors=_XYZ_COLORS,
+    rec.log("world/body/axes", rr.Arrows3D(vectors=0.6 * scale_m * eye3, colors=XYZ_COLORS,
                                            radii=radius_m, labels=["x_b", "y_b", "z_b"]),
             static=True, strict=True)
     w.paths.update({"world/eci_axes", "world/body/axes"})
@@ -350,7 +198,7 @@ def _log_geometry(w: _Writer, geometry: Mapping, scale_m: float) -> None:
         rec.log("world/body/wheel", rr.Cylinders3D(
             lengths=[0.3 * wheel_radius_m], radii=[wheel_radius_m],
             centers=[np.asarray(geometry["wheel_pos_body_m"], dtype=float)],
-            quaternions=[rr.Quaternion(xyzw=_rotation_z_to_xyzw(axis))],
+            quaternions=[rr.Quaternion(xyzw=rotation_z_to_xyzw(axis))],
             colors=[(90, 90, 100)], fill_mode=rr.components.FillMode.Solid),
             static=True, strict=True)
         w.paths.add("world/body/wheel")
@@ -371,7 +219,7 @@ def _log_3d(w: _Writer, a: Mapping[str, np.ndarray], geometry: Mapping, scale_m:
         q_oi = quat_mul_wxyz(a["q_bi_wxyz"][idx], q_ob)
         rec.send_columns("world/orbit", indexes=[w.time_3d], columns=rr.Transform3D.columns(
             quaternion=wxyz_to_xyzw(q_oi)), strict=True)
-        pale = [tuple(int(c + 0.55 * (255 - c)) for c in rgb) for rgb in _XYZ_COLORS]
+        pale = [tuple(int(c + 0.55 * (255 - c)) for c in rgb) for rgb in XYZ_COLORS]
         rec.log("world/orbit/axes", rr.Arrows3D(
             vectors=1.0 * scale_m * np.eye(3), colors=pale, radii=0.5 * radius_m,
             labels=["o1 (along-track)", "o2 (-normal)", "o3 (nadir)"]), static=True, strict=True)
@@ -465,7 +313,7 @@ def _log_mass_3d(w: _Writer, a: Mapping[str, np.ndarray], scale_m: float) -> Non
     if "com_body_m" in a:
         _points_3d(w, "world/body/com", a["com_body_m"], (0, 0, 0), "CoM", 1.5 * radius_m)
     if "regolith_com_body_m" in a:
-        _points_3d(w, "world/body/regolith_com", a["regolith_com_body_m"], _REGOLITH_RGB,
+        _points_3d(w, "world/body/regolith_com", a["regolith_com_body_m"], REGOLITH_RGB,
                    "regolith CoM", 1.2 * radius_m)
     if "inertia_body_kgm2" not in a or "com_body_m" not in a:
         return
@@ -476,8 +324,8 @@ def _log_mass_3d(w: _Writer, a: Mapping[str, np.ndarray], scale_m: float) -> Non
     if not ok.any():
         return
     length_m = PRINCIPAL_AXIS_SCALE * scale_m
-    names = [name for name, _ in _PRINCIPAL]
-    colors = [rgb for _, rgb in _PRINCIPAL]
+    names = [name for name, _ in PRINCIPAL_AXES_STYLE]
+    colors = [rgb for _, rgb in PRINCIPAL_AXES_STYLE]
     if ok.all() and _constant(inertia_kgm2) and _constant(com_body_m):
         moments_kgm2, axes_body = principal_axes_body(inertia_kgm2[0])
         w.rec.log(path, rr.Arrows3D(
@@ -507,13 +355,13 @@ def _log_series(w: _Writer, a: Mapping[str, np.ndarray], mode_names: Sequence[st
                       ("omega_bo_body_rad_s", "timeseries/rates/omega_bo")):
         if key in a:
             tag = path.rsplit("/", 1)[1]
-            w.series(path, a[key], [f"{tag} {c} [rad/s]" for c in xyz], _XYZ_COLORS)
+            w.series(path, a[key], [f"{tag} {c} [rad/s]" for c in xyz], XYZ_COLORS)
     if "coning_deg" in a:
         w.series("timeseries/rates/coning_deg", a["coning_deg"],
                  ["coning, spin axis from x_b [deg]"], [(60, 60, 60)])
     if "euler321_bo_rad" in a:
         w.series("timeseries/euler/euler321_bo", np.rad2deg(a["euler321_bo_rad"]),
-                 ["yaw [deg]", "pitch [deg]", "roll [deg]"], _XYZ_COLORS[::-1])
+                 ["yaw [deg]", "pitch [deg]", "roll [deg]"], XYZ_COLORS[::-1])
     if "wheel_speed_rpm" in a:
         w.series("timeseries/wheel/speed_rpm", a["wheel_speed_rpm"], ["wheel speed [rpm]"],
                  [(60, 60, 60)])
@@ -522,8 +370,8 @@ def _log_series(w: _Writer, a: Mapping[str, np.ndarray], mode_names: Sequence[st
                  [(60, 60, 60)])
     if "tau_mtq_body_nm" in a:
         w.series("timeseries/torques/mtq", a["tau_mtq_body_nm"],
-                 [f"mtq {c} [N m]" for c in xyz], _XYZ_COLORS)
-    for key, (name, color) in _DISTURBANCES.items():
+                 [f"mtq {c} [N m]" for c in xyz], XYZ_COLORS)
+    for key, (name, color) in DISTURBANCE_SERIES.items():
         if key in a:
             # One colour per torque; x y z shaded dark to light.
             shades = [tuple(int(c + f * (255 - c)) for c in color) for f in (0.0, 0.35, 0.6)]
@@ -531,7 +379,7 @@ def _log_series(w: _Writer, a: Mapping[str, np.ndarray], mode_names: Sequence[st
                      [f"{name} {c} [N m]" for c in xyz], shades)
     if "mode" in a:
         _log_mode(w, a["mode"], mode_names)
-    for key, (name, color) in _MOMENTA.items():
+    for key, (name, color) in MOMENTUM_SERIES.items():
         if key in a:
             w.series(f"timeseries/momentum/{name}", np.linalg.norm(a[key], axis=1),
                      [f"|h_{name}| [N m s]"], [color])
@@ -540,23 +388,23 @@ def _log_series(w: _Writer, a: Mapping[str, np.ndarray], mode_names: Sequence[st
                  [(60, 60, 60)])
     if "dipole_cmd_body_am2" in a:
         w.series("timeseries/magnetorquer/dipole_cmd", a["dipole_cmd_body_am2"],
-                 [f"m_cmd {c} [A m^2]" for c in xyz], _XYZ_COLORS)
+                 [f"m_cmd {c} [A m^2]" for c in xyz], XYZ_COLORS)
     if "b_body_t" in a:
         w.series("timeseries/environment/b_body_ut", 1e6 * a["b_body_t"].astype(float),
-                 [f"B {c} [µT]" for c in xyz], _XYZ_COLORS)
+                 [f"B {c} [µT]" for c in xyz], XYZ_COLORS)
     if "eclipse" in a:
         w.series("timeseries/environment/eclipse", a["eclipse"].astype(float),
                  ["eclipse (1 = in shadow)"], [(40, 40, 40)], step=True)
     if "com_body_m" in a:
         w.series("timeseries/mass/com_body_mm", 1e3 * a["com_body_m"].astype(float),
-                 [f"CoM {c} [mm]" for c in xyz], _XYZ_COLORS)
+                 [f"CoM {c} [mm]" for c in xyz], XYZ_COLORS)
     if "inertia_body_kgm2" in a:
         w.series("timeseries/mass/inertia_diag_kgm2",
                  np.diagonal(a["inertia_body_kgm2"], axis1=1, axis2=2),
-                 ["Ixx [kg m^2]", "Iyy [kg m^2]", "Izz [kg m^2]"], _XYZ_COLORS)
+                 ["Ixx [kg m^2]", "Iyy [kg m^2]", "Izz [kg m^2]"], XYZ_COLORS)
     if "major_axis_tilt_deg" in a:
         w.series("timeseries/mass/major_axis_tilt_deg", a["major_axis_tilt_deg"],
-                 ["major axis from x_b [deg]"], [_PRINCIPAL[2][1]])
+                 ["major axis from x_b [deg]"], [PRINCIPAL_AXES_STYLE[2][1]])
 
 
 def _mode_name(k: int, mode_names: Sequence[str]) -> str:
@@ -578,52 +426,6 @@ def _log_mode(w: _Writer, mode, mode_names: Sequence[str]) -> None:
     w.rec.send_columns("events/mode", indexes=[_time_column(w.t_ns[changes])],
         columns=rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)), strict=True)
     w.paths.add("events/mode")
-
-
-def _blueprint(paths: set[str]) -> rrb.Blueprint:
-    """3D view (with the mode log under it) left, time-series grids right.
-
-    Only views whose entities were logged are included.
-    """
-    def view(name: str, *entities: str):
-        present = [e for e in entities if e in paths]
-        if not present:
-            return None
-        return rrb.TimeSeriesView(name=name, origin="/", contents=present)
-
-    main = [
-        view("Body rates [rad/s]", "timeseries/rates/omega_bi", "timeseries/rates/omega_bo"),
-        view("Coning, spin axis from x_b [deg]", "timeseries/rates/coning_deg"),
-        view("Euler 3-2-1, body to orbit [deg]", "timeseries/euler/euler321_bo"),
-        view("Wheel speed [rpm]", "timeseries/wheel/speed_rpm"),
-        view("Wheel torque [N m]", "timeseries/wheel/torque_nm"),
-        view("Magnetorquer torque [N m]", "timeseries/torques/mtq"),
-        view("Disturbance torques [N m]",
-             *[f"timeseries/torques/{name}" for name, _ in _DISTURBANCES.values()]),
-        view("Mode", "timeseries/mode"),
-        view("|h| in ECI [N m s]", *[f"timeseries/momentum/{n}" for n, _ in _MOMENTA.values()]),
-        view("Kinetic energy [J]", "timeseries/energy/kinetic_j"),
-    ]
-    extra = [
-        view("Dipole command [A m^2]", "timeseries/magnetorquer/dipole_cmd"),
-        view("B, body axes [µT]", "timeseries/environment/b_body_ut"),
-        view("Eclipse", "timeseries/environment/eclipse"),
-        view("Centre of mass, body [mm]", "timeseries/mass/com_body_mm"),
-        view("Inertia diagonal, body [kg m^2]", "timeseries/mass/inertia_diag_kgm2"),
-        view("Major principal axis from x_b [deg]", "timeseries/mass/major_axis_tilt_deg"),
-    ]
-    main, extra = [v for v in main if v], [v for v in extra if v]
-    left = [rrb.Spatial3DView(name="Attitude in ECI", origin="world")]
-    if "events/mode" in paths:
-        left.append(rrb.TextLogView(name="Mode changes", origin="events"))
-    tabs = [rrb.Grid(*main, name="Attitude control")] if main else []
-    if extra:
-        tabs.append(rrb.Grid(*extra, name="Environment and mass"))
-    left_part = rrb.Vertical(*left, row_shares=[3, 1][:len(left)])
-    if not tabs:
-        return rrb.Blueprint(left_part, collapse_panels=True)
-    return rrb.Blueprint(rrb.Horizontal(left_part, rrb.Tabs(*tabs, active_tab=0),
-                                        column_shares=[2, 3]), collapse_panels=True)
 
 
 def write_rrd(path: str | os.PathLike, records: Mapping[str, np.ndarray],
@@ -694,7 +496,7 @@ def write_rrd(path: str | os.PathLike, records: Mapping[str, np.ndarray],
             _log_geometry(w, geometry, scale_m)
             _log_3d(w, arrays, geometry, scale_m)
             _log_series(w, arrays, mode_names)
-            rec.send_blueprint(_blueprint(w.paths), make_active=True, make_default=True)
+            rec.send_blueprint(blueprint(w.paths), make_active=True, make_default=True)
             rec.flush()
         finally:
             rec.disconnect()

@@ -4,7 +4,7 @@ Each sensor is a frozen parameter dataclass and a small object that owns its
 random state (the gyro's bias too). ``perfect=True`` returns the truth
 exactly and draws no random numbers.
 
-Determinism (STYLE.md section 9): a sensor draws only from the
+Determinism: a sensor draws only from the
 ``numpy.random.Generator`` it is given, a fixed number of normals per call
 whatever its parameters or the eclipse state, so the same seed gives the
 same readings bit for bit, and changing one noise level does not shift the

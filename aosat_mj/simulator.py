@@ -169,6 +169,7 @@ class Simulator:
         j = self.rigid_ledger.inertia_body_kgm2
         self._wheel_nutation_per_rad_s = self.rigid_ledger.rotor_axial_kgm2 / math.sqrt(j[1, 1] * j[2, 2])
         self._next_event = 0
+        self._mode, self._mode_index = self.flight.mode, MODES.index(self.flight.mode)
         self._release_log: dict | None = None
         self._step = _Step()
         self.time_s = 0.0  # [s] time of the current control step
@@ -311,7 +312,7 @@ class Simulator:
             log.release = {**{k: v for k, v in self._release_log.items() if k != "record"},
                            "t_s": float(records["t_s"][release_row])}
         summary = run_summary(self.scenario, records, log, self.environment.orbit.period_s,
-                              self.control_period_s)
+                              self.control_period_s, self.rigid_ledger.rotor_axial_kgm2)
         return RunResult(records, summary, summary["mode_transitions"], log.error)
 
     def _fire_events(self, t: float, i_rec: int) -> None:
@@ -469,7 +470,10 @@ class Simulator:
         rec["b_body_t"][i] = s.b_body
         rec["sun_body"][i] = s.sun_body
         rec["eclipse"][i] = s.eclipse
-        rec["mode"][i] = MODES.index(self.flight.mode)
+        mode = self.flight.mode
+        if mode is not self._mode:  # the index is looked up only when the mode changes
+            self._mode, self._mode_index = mode, MODES.index(mode)
+        rec["mode"][i] = self._mode_index
         rec["r_eci_m"][i] = s.r_eci
         if not self._rigid:  # else the ledger is computed after the run (RigidLedger.records)
             self.loose_ledger.record(rec, i, self.data, s.mass, s.rot_ib, s.com_body)

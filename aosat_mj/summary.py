@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aosat_mj.config import MODES, Scenario
+from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.metrics import requirement_metrics, spin_quality_metrics
 
 
@@ -45,8 +46,13 @@ def momentum_drift_rel(records: dict[str, np.ndarray], impulse_eci_nms: np.ndarr
 
 
 def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightLog,
-                orbit_period_s: float, control_period_s: float) -> dict:
-    """The summary of a flown run (JSON-able), the requirement metrics included."""
+                orbit_period_s: float, control_period_s: float, rotor_axial_kgm2: float) -> dict:
+    """The summary of a flown run (JSON-able), the requirement metrics included.
+
+    ``rotor_axial_kgm2`` is the wheel rotor's axial inertia [kg m^2]: with the
+    mode manager's wheel-speed fail-safe threshold it gives the wheel momentum
+    at which that fail-safe trips, ``wheel_momentum_trip_nms`` [N m s].
+    """
     sc = scenario
     omega = records["omega_bi_body_rad_s"]
     n = len(omega)
@@ -71,6 +77,8 @@ def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightL
         "control_period_s": control_period_s,
         "integrator": sc.physics.integrator,
         "n_records": int(len(records["t_s"])),
+        "wheel_momentum_trip_nms": (sc.mode_manager.wheel_speed_limit_fraction * rotor_axial_kgm2
+                                    * sc.flight.wheel_max_speed_rpm * RAD_S_PER_RPM),
         "error": log.error,
     }
     if n:

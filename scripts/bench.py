@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Speed benchmark of the simulation core; prints JSON.
 
-Rigid spacecraft (issue 3):
+Rigid spacecraft:
 
 (a) ``tumble``: 6 orbits of the shipped scenario (35 rpm on all axes,
     actuators off, every disturbance on) at the 10 Hz control rate and the
@@ -10,7 +10,7 @@ Rigid spacecraft (issue 3):
 (b) the bare floor: the same compiled model, timestep and number of physics
     steps in a loop of ``mj_step(model, data, nstep)``, no Python per step.
 
-Loose regolith (issue 5), for each bed size in ``--particles``:
+Loose regolith, for each bed size in ``--particles``:
 
 (c) a 1 rpm hold with the bed settled: the ``spin`` scenario with the bed
     loose from t = 0, starting in spin mode at 1 rpm with the wheel holding
@@ -21,7 +21,7 @@ Loose regolith (issue 5), for each bed size in ``--particles``:
     recorded every control step;
 (d) the bare floor on the same compiled model from the same state.
 
-Batch runs (issue 6):
+Batch runs:
 
 (e) throughput of a batch of short runs (8 runs of a 1200 s ``tumble``, every
     disturbance on, actuators off) with 1 and with 2 local workers,
@@ -48,6 +48,8 @@ import mujoco
 import numpy as np
 
 from aosat_mj.config import load_scenario
+from aosat_mj.constants import AOSAT1_J_XX_KGM2, RAD_S_PER_RPM
+from aosat_mj.model import build_model
 from aosat_mj.simulator import Simulator
 
 ORBIT_S = 5553.6  # [s] two-body period at 400 km
@@ -64,7 +66,7 @@ def bench_tumble(orbits: float) -> dict:
     # (b): a fresh state of the same compiled model, same steps, no Python per physics step.
     model, nstep = sim.model, sim.nstep
     data = mujoco.MjData(model)
-    data.qvel[3:6] = np.full(3, 35 * np.pi / 30)
+    data.qvel[3:6] = np.full(3, 35 * RAD_S_PER_RPM)
     t0 = time.perf_counter()
     for _ in range(n_control):
         mujoco.mj_step(model, data, nstep)
@@ -98,11 +100,9 @@ SPIN_RPM = 1.0
 
 def loose_hold_scenario(count: int, duration_s: float):
     """The settled-bed benchmark's scenario: a 1 rpm hold in spin mode, bed loose."""
-    from aosat_mj.model import AosatModel  # noqa: F401  (documentation: the model flown)
-
     # The wheel holds minus the bus's momentum, as after a spin-up from rest:
     # J_xx omega = J_a Omega with the stowed J_xx (the loose bed differs by < 1 %).
-    wheel_rpm = -0.0351 * SPIN_RPM / 2.39e-5
+    wheel_rpm = -AOSAT1_J_XX_KGM2 * SPIN_RPM / build_model().wheel_inertia_kgm2
     overrides = ['regolith.state="loose"', f"regolith.count={count}", 'initial.mode="spin"',
                  'initial.rate_frame="orbit"', f"initial.omega_body_rpm=[{SPIN_RPM}, 0.0, 0.0]",
                  f"initial.wheel_speed_rpm={wheel_rpm:.3f}", "controller.type=acs"]

@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """Cost and quality of MuJoCo's constraint-solver options for a loose regolith bed; prints JSON.
 
-What is measured (issue 5 chooses the solver options from this)
-----------------------------------------------------------------
+What is measured (the ``[contacts]`` defaults are chosen from it)
+-----------------------------------------------------------------
 AOSAT-1 spins at 1 rpm about body x with every disturbance and actuator off
 (the shipped ``tumble`` scenario with ``initial.omega_body_rpm = [1, 0, 0]``,
 ``controller.type = off``), its 0.25 kg of regolith loose as N spheres
 (``LooseRegolith(count=N)``, top fill, fused bus), physics step 10 ms (``contacts.timestep_s``), control
-period 0.1 s. At 1 rpm the grains feel about 1.7e-3 m/s^2 (PHYSICS.md section
+period 0.1 s. At 1 rpm the grains feel about 1.7e-3 m/s^2 (docs/physics.md section
 9): starting in rigid rotation with the bus they take about 3 s to drift onto
 the +z wall, and the bed keeps packing for many seconds after. A bed that
 touches nothing costs no solver time at all, so each bed is first *settled*
@@ -47,7 +47,7 @@ Limits a case must meet to be recommended, and why
 - momentum drift <= 2e-7 per simulated second (1e-6 over the 5 s run).
   Linearly extrapolated to the 300 s spin scenario that is 6e-5 of H, three
   orders below the grains' own share of H (about 0.15 at 1 rpm, printed as
-  ``h_regolith_share``), so the built-in conservation check (PHYSICS.md
+  ``h_regolith_share``), so the built-in conservation check (docs/physics.md
   section 9) still resolves the bus-wheel-grain momentum exchange.
   (A primal solver's residual, M qacc != qfrc_smooth + J^T f to its
   tolerance, is an unbalanced internal force where the integrator uses the

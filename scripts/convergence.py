@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Convergence study of the integrator and timestep for tumbling phases; prints JSON.
 
-The torque-free 35 rpm tumble on all three axes (PHYSICS.md section 10) is
+The torque-free 35 rpm tumble on all three axes (docs/physics.md section 10) is
 flown through the Simulator with every disturbance and actuator off, for each
 integrator and physics timestep, and compared at the end with a DOP853
 (rtol 1e-11) integration of the gyrostat equations (aosat_mj.reference):
@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from aosat_mj.config import load_scenario
+from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.model import build_model, mass_properties
 from aosat_mj.reference import attitude_error_rad, torque_free_gyrostat
 from aosat_mj.simulator import Simulator
@@ -63,7 +64,7 @@ def main(argv=None) -> int:
 
     aosat = build_model()
     inertia = mass_properties(aosat).inertia_body_kgm2
-    omega0 = np.full(3, OMEGA0_RPM * np.pi / 30)
+    omega0 = np.full(3, OMEGA0_RPM * RAD_S_PER_RPM)
     # The simulator starts from the orbit frame at the epoch; the reference from the same attitude.
     sim0 = Simulator(load_scenario("tumble", QUIET, duration_s=1.0))
     q0 = sim0.data.qpos[3:7].copy()

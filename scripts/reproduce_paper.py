@@ -22,7 +22,6 @@ function of its scenario and seed, so the order does not matter.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -32,23 +31,25 @@ from pathlib import Path
 import numpy as np
 
 from aosat_mj import recording
-from aosat_mj.cli import rerun_geometry
 from aosat_mj.config import load_scenario
-from aosat_mj.rerun_writer import write_rrd
-from aosat_mj.simulator import Simulator
+from aosat_mj.constants import RAD_S_PER_RPM
+from aosat_mj.metrics import (
+    CONE_HALF_ANGLE_DEG, DETUMBLE_LIMIT_ORBITS, SETTLE_LIMIT_S, SPIN_TOLERANCE,
+)
+from aosat_mj.run import fly
 
 ORBIT_S = 5553.6  # [s] 400 km
 # Paper Table 3: de-tumble time [orbits] against the initial rate [rpm on each axis].
 PAPER_TABLE_3 = {30: 5.32, 35: 5.77, 40: 6.05, 45: 6.43, 50: 6.93, 55: 7.10, 60: 7.60}
 LAWS = {"pd": "PD (paper Eq. 14)", "bdot_gyro": "B-dot (gyro)"}
 MAX_ORBITS = 12.0
-# The body must turn well under a radian while a command is held (PHYSICS.md section 10):
+# The body must turn well under a radian while a command is held (docs/physics.md section 10):
 # |omega| T <= 0.64 rad, i.e. 10 Hz up to 35 rpm on each axis and 20 Hz up to 60 rpm.
 MAX_TURN_PER_CONTROL_RAD = 0.64
 
 
 def control_period_s(rpm_each_axis: float) -> float:
-    rate = rpm_each_axis * math.sqrt(3) * math.pi / 30
+    rate = rpm_each_axis * math.sqrt(3) * RAD_S_PER_RPM
     return 0.1 if rate * 0.1 <= MAX_TURN_PER_CONTROL_RAD else 0.05
 
 
@@ -59,25 +60,26 @@ def detumble_case(args: tuple[str, float, float]) -> dict:
     scenario = load_scenario("detumble", [f"controller.detumble_law={law}",
                                           f"initial.omega_body_rpm=[{rpm},{rpm},{rpm}]",
                                           f"physics.control_period_s={period}",
-                                          "recording.decimation=10"],
+                                          "recording.decimation=10", "scenario.stop_on_mode=nominal"],
                              duration_s=max_orbits * ORBIT_S)
-    result = Simulator(scenario).run(stop_on_mode="nominal")
-    s = result.summary
+    s = fly(scenario)
     return {"law": law, "rpm": rpm, "control_period_s": period,
             "detumble_time_orbits": s["detumble_time_orbits"], "wall_time_s": s["wall_time_s"],
-            "error": result.error}
+            "error": s["error"]}
 
 
-def figure_case(args: tuple[str, str, list[str], float | None]) -> tuple[str, dict, dict, dict]:
-    """One of Figs. 5-8: run the scenario, return (name, records, summary, Rerun geometry)."""
-    name, scenario_name, overrides, duration = args
+def figure_case(args: tuple[str, str, list[str], float | None, Path]) -> tuple[str, dict]:
+    """One of Figs. 5-8: fly the scenario, writing NAME.parquet and NAME.rrd in ``out``; its summary."""
+    name, scenario_name, overrides, duration, out = args
+    if scenario_name == "detumble":  # the figure ends when the mode manager hands over
+        overrides = [*overrides, "scenario.stop_on_mode=nominal"]
     scenario = load_scenario(scenario_name, overrides, duration_s=duration)
-    sim = Simulator(scenario)
-    result = sim.run(stop_on_mode="nominal" if scenario_name == "detumble" else None)
-    return name, result.records, result.summary, rerun_geometry(sim.aosat)
+    return name, fly(scenario, rrd=out / f"{name}.rrd", records_path=out / f"{name}.parquet",
+                     recording_name=name)
 
 
 def plot_figure(path: Path, records: dict, title: str) -> bool:
+    """Body rates and Euler angles relative to the orbit frame, from a flat records table."""
     try:
         import matplotlib
 
@@ -89,8 +91,8 @@ def plot_figure(path: Path, records: dict, title: str) -> bool:
     scale, unit = (1 / ORBIT_S, "orbits") if t[-1] > 3 * ORBIT_S / 10 else (1.0, "s")
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     for i, axis in enumerate("xyz"):
-        a.plot(t * scale, records["omega_bo_body_rad_s"][:, i], lw=0.8, label=f"$\\omega_{axis}$")
-        b.plot(t * scale, np.rad2deg(records["euler321_bo_rad"][:, i]), lw=0.8,
+        a.plot(t * scale, records[f"omega_bo_body_rad_s_{axis}"], lw=0.8, label=f"$\\omega_{axis}$")
+        b.plot(t * scale, np.rad2deg(records[f"euler321_bo_rad_{axis}"]), lw=0.8,
                label=("yaw", "pitch", "roll")[i])
     a.set_ylabel("$\\omega_{BO}$, body axes [rad/s]")
     b.set_ylabel("Euler 3-2-1 of B in O [deg]")
@@ -119,26 +121,26 @@ def requirements_report(table: list[dict], figures: dict[str, dict], max_orbits:
         lines.append(f"| 3 | de-tumble to below 0.01 rad/s within 6 orbits, from {r['rpm']:g} rpm on "
                      f"each axis, {label} | "
                      + (f"not within the {max_orbits:g} orbits run | - | FAIL |" if t is None else
-                        f"{t:.2f} orbits | {6 - t:+.2f} orbits | {verdict(t <= 6)} |"))
+                        f"{t:.2f} orbits | {DETUMBLE_LIMIT_ORBITS - t:+.2f} orbits | {verdict(t <= DETUMBLE_LIMIT_ORBITS)} |"))
     nominal = figures["fig8_nominal"]
     cone = nominal["time_in_cone_5deg_orbits"]
     lines.append("| 4 | body z within a 5 deg half-cone of its target (nadir), from 90 deg off | "
                  + (f"never in {nominal['duration_s'] / ORBIT_S:.1f} orbits; {nominal['pointing_error_deg']:.1f} deg "
-                    f"at the end | {5 - nominal['pointing_error_deg']:+.1f} deg | FAIL |" if cone is None else
+                    f"at the end | {CONE_HALF_ANGLE_DEG - nominal['pointing_error_deg']:+.1f} deg | FAIL |" if cone is None else
                     f"inside after {cone:.2f} orbits, {nominal['pointing_error_deg']:.2f} deg at the end | "
-                    f"{5 - nominal['pointing_error_deg']:+.2f} deg | PASS |"))
+                    f"{CONE_HALF_ANGLE_DEG - nominal['pointing_error_deg']:+.2f} deg | PASS |"))
     spin = figures["fig6_spin"]
     rate = spin["spin_rate_rpm"]
     lines.append("| 5 | spin at 1 rpm about body x | "
                  + ("never settled | - | FAIL |" if rate is None else
                     f"{rate:.4f} rpm (mean over the hold) | {abs(rate - 1) * 100:.2f} % off, "
-                    f"allowed 2 % | {verdict(abs(rate - 1) <= 0.02)} |"))
+                    f"allowed {SPIN_TOLERANCE:.0%} | {verdict(abs(rate - 1) <= SPIN_TOLERANCE)} |"))
     for key, fig, what in (("spin_settle_time_s", "fig6_spin", "spin up"),
                            ("despin_settle_time_s", "fig7_despin", "de-spin")):
         t = figures[fig][key]
         lines.append(f"| 6 | {what} to steady state within 1 minute | "
                      + ("never | - | FAIL |" if t is None else
-                        f"{t:.1f} s | {60 - t:+.1f} s | {verdict(t <= 60)} |"))
+                        f"{t:.1f} s | {SETTLE_LIMIT_S - t:+.1f} s | {verdict(t <= SETTLE_LIMIT_S)} |"))
     lines += [
         "",
         "Steady state: within 2 % of the 1 rpm target for good (spin), below 0.01 rad/s for good",
@@ -184,15 +186,14 @@ def main(argv=None) -> int:
         ("fig8_nominal", "nominal", ["recording.decimation=10"], 600.0 if quick else None),
     ]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        figure_futures = [pool.submit(figure_case, c) for c in figure_cases]
+        figure_futures = [pool.submit(figure_case, (*c, out)) for c in figure_cases]
         table = sorted(pool.map(detumble_case, cases), key=lambda r: (r["rpm"], r["law"]))
         figures = {}
         for future in figure_futures:
-            name, records, summary, geometry = future.result()
+            name, summary = future.result()
             figures[name] = summary
-            recording.write_parquet(out / f"{name}.parquet", records, {"summary": summary})
-            write_rrd(out / f"{name}.rrd", records, geometry, recording_name=name)
-            plot_figure(out / f"{name}.png", records, name.replace("_", ": ", 1))
+            plot_figure(out / f"{name}.png", recording.read_parquet(out / f"{name}.parquet"),
+                        name.replace("_", ": ", 1))
 
     recording.write_json(out / "table3.json", {"paper": PAPER_TABLE_3, "rows": table})
     md = ["# Table 3 rerun: de-tumble time [orbits] against the initial rate", "",

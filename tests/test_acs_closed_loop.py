@@ -43,7 +43,7 @@ def test_spin_up_reaches_1_rpm_within_60_s_and_holds_within_2_percent(spin_run):
 
 def test_spin_is_paid_for_by_the_wheel(spin_run):
     # From rest the total momentum stays about zero: the wheel holds minus the bus's,
-    # J_xx omega_x = -J_a Omega, so 1 rpm costs about 1470 rpm of wheel (PHYSICS.md 6).
+    # J_xx omega_x = -J_a Omega, so 1 rpm costs about 1470 rpm of wheel (docs/physics.md section 6).
     s = spin_run.summary
     assert 1300.0 < s["max_wheel_speed_rpm"] < 1600.0
     h = spin_run.records["h_total_eci_nms"]
@@ -168,7 +168,7 @@ def test_requirement_3_detumble_from_35_rpm_within_6_orbits():
 
 
 def test_spin_ledger_centrifugal_gravity_and_axes(spin_run):
-    """The bed's milligravity at 1 rpm, against omega^2 r (PHYSICS.md section 9).
+    """The bed's milligravity at 1 rpm, against omega^2 r (docs/physics.md section 9).
 
     The stowed bed's centre is 14.8 cm from the system centre of mass, off the x axis:
     0.1047^2 x 0.148 = 1.62e-3 m/s^2. The transverse rates left by the magnetorquers
@@ -190,7 +190,7 @@ def test_spin_ledger_centrifugal_gravity_and_axes(spin_run):
 
 
 def test_spin_up_with_a_loose_bed_reaches_1_rpm_and_holds():
-    # Issue 5's first spin-stability check, small: 60 loose spheres from t = 0, the spin
+    # A first spin-stability check, small: 60 loose spheres from t = 0, the spin
     # scenario's command at 10 s. Req. 6 (steady within a minute) and 2 % on the hold,
     # with the bed shifting the inertia under the wheel law; no particle may leave the
     # chamber (the run would stop with an error).

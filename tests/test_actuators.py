@@ -21,24 +21,14 @@ from aosat_mj.actuators import (
     wheel_motor_torque_nm,
 )
 from aosat_mj.errors import ConfigError
+from strategies import directions, fields_t
 
-MAX_DIPOLE_AM2 = 0.2  # [A m^2] PHYSICS.md section 6
+MAX_DIPOLE_AM2 = 0.2  # [A m^2] docs/physics.md section 6
 B_BODY_T = np.array([2e-5, -3e-5, 1e-5])  # [T] |B| = 37 uT, a typical 400 km field
 
 # Rounding of a cross product of O(1)-scaled factors is a few ulp (2.2e-16
 # each) per component, so 1e-13 relative leaves two orders of margin.
 REL_ROUNDING = 1e-13
-
-finite = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
-directions = st.tuples(finite, finite, finite).filter(lambda v: np.linalg.norm(v) > 1e-3)
-
-
-@st.composite
-def fields_t(draw):
-    """A field of 20-60 uT (the range at 400 km, PHYSICS.md section 4) in any direction."""
-    d = np.array(draw(directions))
-    return draw(st.floats(20e-6, 60e-6)) * d / np.linalg.norm(d)
-
 
 # Components below 1e-15 N m are set to zero: squaring 1e-188 in np.linalg.norm
 # underflows, which would test the test, not the model.

@@ -1,4 +1,4 @@
-"""scripts/bench_particles.py runs with --quick and prints its JSON (STYLE.md section 11)."""
+"""scripts/bench_particles.py runs with --quick and prints its JSON."""
 
 from __future__ import annotations
 

@@ -26,6 +26,7 @@ from aosat_mj.disturbances import (
 )
 from aosat_mj.errors import ConfigError
 from aosat_mj.orbit import MU_EARTH_M3_S2, R_EARTH_EQ_M
+from strategies import unit_vectors
 
 R_400_KM_M = R_EARTH_EQ_M + 400e3
 RHO_400_KM = 3.725e-12  # [kg/m^3] Vallado Table 8-4 at 400 km
@@ -34,10 +35,6 @@ BUS = box_facets((0.10, 0.10, 0.34))  # 3U: 0.10 x 0.10 x 0.34 m
 A_X_M2 = 0.10 * 0.34  # [m^2] a +-x (or +-y) face
 HALF_LENGTH_M = 0.17  # [m] largest moment arm on the bus
 
-unit_components = st.floats(-1.0, 1.0, allow_nan=False)
-directions = (st.tuples(unit_components, unit_components, unit_components)
-              .map(np.array).filter(lambda v: np.linalg.norm(v) > 1e-3)
-              .map(lambda v: v / np.linalg.norm(v)))
 offsets_m = st.tuples(*[st.floats(-0.02, 0.02)] * 3).map(np.array)
 
 
@@ -69,7 +66,7 @@ def composite_inertia(mass, x, inertia, x_cm):
 
 def test_per_body_gravity_gradient_sums_to_the_rigid_torque():
     # sum tau_k + sum rho_k x F_k = 3 mu / R^3 R_hat x J R_hat is an identity
-    # (PHYSICS.md section 5), so only rounding separates them: ~40 terms of
+    # (docs/physics.md section 5), so only rounding separates them: ~40 terms of
     # magnitude <= 3 n^2 |J|, each good to a few ulp; 1e-12 of that scale.
     rng = np.random.default_rng(3)
     mass, x, inertia = random_cluster(rng)
@@ -192,7 +189,7 @@ def test_drag_torque_is_zero_on_a_centred_box_along_axes_and_diagonals(direction
 
 
 @settings(max_examples=100, deadline=None)
-@given(direction=directions, com=offsets_m)
+@given(direction=unit_vectors, com=offsets_m)
 def test_drag_torque_is_minus_com_cross_force_for_any_direction(direction, com):
     # Box identity (module docstring); force = -q (projected area) v_hat, with the
     # projected area of a box sum_i A_i |v_hat_i| over one face per axis.
@@ -208,7 +205,7 @@ def test_drag_at_400_km_ram_along_x_with_the_stowed_centre_of_mass():
     # By hand: q = 1/2 Cd rho v^2 = 0.5 x 2.2 x 3.725e-12 x 7670^2 = 2.4105e-4 Pa;
     # only the +x face (A = 0.034 m^2, centroid (0.05, 0, 0)) meets the flow, so
     # F = (-q A, 0, 0) = (-8.196e-6, 0, 0) N, opposing the motion.
-    # CoM at (0, 0, -0.008) m (regolith stowed, PHYSICS.md section 1): arm
+    # CoM at (0, 0, -0.008) m (regolith stowed, docs/physics.md section 1): arm
     # c - com = (0.05, 0, 0.008) m and tau = arm x F = (0, 0.008 F_x, 0) =
     # (0, -6.557e-8, 0) N m: the drag, acting 8 mm above the CoM, turns the
     # +z end backwards (toward -x), a rotation about -y.
@@ -221,7 +218,7 @@ def test_drag_at_400_km_ram_along_x_with_the_stowed_centre_of_mass():
     np.testing.assert_allclose(torque, [0.0, 0.008 * fx, 0.0], rtol=1e-13, atol=0)
     assert fx == pytest.approx(-8.196e-6, rel=1e-3)  # the hand value, 4 digits
     assert torque[1] == pytest.approx(-6.557e-8, rel=1e-3)
-    # Magnitudes PHYSICS.md expects: ~1e-5 N and ~1e-7 N m.
+    # Magnitudes docs/physics.md expects: ~1e-5 N and ~1e-7 N m.
     assert 1e-6 < abs(fx) < 1e-4 and 1e-8 < abs(torque[1]) < 1e-6
 
 
@@ -286,7 +283,7 @@ def test_srp_torque_is_zero_on_a_centred_box(direction):
 
 
 @settings(max_examples=100, deadline=None)
-@given(direction=directions, com=offsets_m,
+@given(direction=unit_vectors, com=offsets_m,
        c_s=st.floats(0.0, 0.5), c_d=st.floats(0.0, 0.5))
 def test_srp_torque_is_minus_com_cross_force_for_any_sun(direction, com, c_s, c_d):
     # Same coefficients on every face: every part acts through the centre.

@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import pdist
 
+from aosat_mj import constants
 from aosat_mj import model as mdl
+from aosat_mj.actuators import ReactionWheelParams
 from aosat_mj.errors import ConfigError
 
 # Paper Table 2: (mass kg, z cm); every component at x = y = 0.
@@ -108,10 +110,13 @@ def test_composite_inertia_matches_parallel_axis_sum_over_geoms(stowed):
 
 def test_wheel_matches_datasheet(stowed):
     # 0.015 N m s at 6000 rpm (RWP015 class): J = 0.015 / 628.3 rad/s.
-    # PHYSICS.md rounds that to 2.39e-5 (3 significant figures: 0.2 %).
+    # docs/physics.md rounds that to 2.39e-5 (3 significant figures: 0.2 %).
     assert stowed.wheel_inertia_kgm2 == pytest.approx(0.015 / (6000 * math.pi / 30), rel=2e-3)
     assert stowed.wheel_max_torque_nm == 0.004
     assert stowed.wheel_max_speed_rpm == 6000
+    # The MJCF's limits are the design values the truth model and [flight] default to.
+    assert stowed.wheel_max_torque_nm == constants.WHEEL_MAX_TORQUE_NM == ReactionWheelParams().max_torque_nm
+    assert stowed.wheel_max_speed_rpm == constants.WHEEL_MAX_SPEED_RPM == ReactionWheelParams().max_speed_rpm
     hinge = stowed.model.joint("rw_hinge")
     np.testing.assert_array_equal(hinge.axis, [1, 0, 0])
 

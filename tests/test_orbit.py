@@ -11,7 +11,6 @@ from aosat_mj.orbit import (
     mean_motion_rad_s,
     omega_orbit_eci_rad_s,
     orbital_period_s,
-    propagate_two_body,
     rot_orbit_to_eci,
     solve_kepler,
 )
@@ -26,7 +25,7 @@ def unit(x):
 
 
 def test_period_at_400_km_is_92_6_minutes():
-    # Closed form 2 pi sqrt(a^3 / mu); PHYSICS.md quotes "about 92.6 min",
+    # Closed form 2 pi sqrt(a^3 / mu); docs/physics.md quotes "about 92.6 min",
     # so 0.05 min is the rounding of that figure.
     a_m = R_EARTH_EQ_M + 400e3
     period_s = orbital_period_s(a_m)
@@ -52,7 +51,7 @@ def test_energy_and_angular_momentum_are_those_of_the_ellipse():
     # a few 1e-16 per operation over ~30 operations; 1e-12 is a wide margin.
     a, e = ELLIPTIC.semi_major_axis_m, ELLIPTIC.eccentricity
     t_s = np.linspace(0.0, orbital_period_s(a), 1001)
-    r, v = propagate_two_body(ELLIPTIC, t_s)
+    r, v = TwoBodyOrbit(ELLIPTIC).state_eci(t_s)
     energy = 0.5 * np.sum(v * v, axis=1) - MU_EARTH_M3_S2 / np.linalg.norm(r, axis=1)
     h = np.cross(r, v)
     np.testing.assert_allclose(energy, -MU_EARTH_M3_S2 / (2 * a), rtol=1e-12)
@@ -94,7 +93,7 @@ def test_circular_orbit_starts_at_the_node_with_circular_speed():
     inclination = np.deg2rad(51.6)
     el = OrbitElements.circular(altitude_m=400e3, inclination_rad=inclination)
     a = R_EARTH_EQ_M + 400e3
-    r, v = propagate_two_body(el, 0.0)
+    r, v = TwoBodyOrbit(el).state_eci(0.0)
     np.testing.assert_allclose(r, [a, 0, 0], rtol=0, atol=1e-12 * a)
     speed = np.sqrt(MU_EARTH_M3_S2 / a)
     np.testing.assert_allclose(v, speed * np.array([0, np.cos(inclination), np.sin(inclination)]),
@@ -116,7 +115,7 @@ def test_invalid_elements_are_refused_naming_the_field(field, kwargs):
 def test_orbit_frame_is_right_handed_nadir_and_along_track():
     # Rounding only: 1e-12 on unit vectors.
     el = OrbitElements.circular(raan_rad=0.4, arg_latitude_rad=2.0)
-    r, v = propagate_two_body(el, np.linspace(0.0, 6000.0, 7))
+    r, v = TwoBodyOrbit(el).state_eci(np.linspace(0.0, 6000.0, 7))
     rot = rot_orbit_to_eci(r, v)
     assert rot.shape == (7, 3, 3)
     np.testing.assert_allclose(np.swapaxes(rot, 1, 2) @ rot, np.broadcast_to(np.eye(3), rot.shape),
@@ -130,7 +129,7 @@ def test_orbit_frame_is_right_handed_nadir_and_along_track():
 def test_orbit_rate_is_minus_n_o2_on_a_circular_orbit():
     # |omega| = n = sqrt(mu/a^3) and omega = -n o2; rounding only, 1e-12.
     el = OrbitElements.circular(arg_latitude_rad=1.0)
-    r, v = propagate_two_body(el, 1234.0)
+    r, v = TwoBodyOrbit(el).state_eci(1234.0)
     n = mean_motion_rad_s(el.semi_major_axis_m)
     omega = omega_orbit_eci_rad_s(r, v)
     o2 = rot_orbit_to_eci(r, v)[:, 1]

@@ -305,12 +305,17 @@ def _bad_dirs(tmp_path):
     badmeta.mkdir()
     (badmeta / "batch.json").write_text("{not json")
     notrun = write_batch(tmp_path / "notrun", [], parquet=False)
+    # A run file damaged after it was written (every write is atomic): named, not skipped.
+    badrun = write_batch(tmp_path / "badrun", [], parquet=False)
+    (badrun / "runs").mkdir()
+    (badrun / "runs" / "run_000000.json").write_text('{"index": 0, "status": "ok", "summ')
     return {"missing": (tmp_path / "nope", "is not a folder"),
             "no batch.json": (tmp_path / "empty", "no batch.json"),
             "corrupt parquet": (corrupt, "cannot be read as Parquet"),
             "no status column": (nostatus, "no 'status' column"),
             "bad batch.json": (badmeta, "batch.json"),
-            "no results": (notrun, "no results.parquet and no runs/run_*.json")}
+            "no results": (notrun, "no results.parquet and no runs/run_*.json"),
+            "corrupt run file": (badrun, "run_000000.json' cannot be read")}
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):

@@ -248,9 +248,9 @@ def test_quaternion_helpers_agree_with_mujoco():
 def test_wheel_cylinder_axis_is_the_wheel_axis(axis):
     # Rerun cylinders lie along their local z; the logged rotation must take
     # z onto the wheel axis (checked with MuJoCo's rotation, 1e-15 rounding).
-    from aosat_mj.rerun_writer import _rotation_z_to_xyzw
+    from aosat_mj.rerun_writer import rotation_z_to_xyzw
 
-    q_xyzw = _rotation_z_to_xyzw(axis)
+    q_xyzw = rotation_z_to_xyzw(axis)
     z_rotated = np.zeros(3)
     mujoco.mju_rotVecQuat(z_rotated, np.array([0.0, 0.0, 1.0]), np.r_[q_xyzw[3], q_xyzw[:3]])
     np.testing.assert_allclose(z_rotated, np.asarray(axis) / np.linalg.norm(axis), atol=1e-15)
@@ -264,7 +264,7 @@ def test_decimation_and_colour_helpers():
                                         [128, 128, 128]])
 
 
-# ---------------------------------------------------------------- mass properties (issue 5)
+# ---------------------------------------------------------------- mass properties
 
 # float32 storage: a value survives to half an ulp, 2**-24 relative; 1.2e-7 leaves room.
 F32_RTOL = 1.2e-7

@@ -1,4 +1,4 @@
-"""Every script in scripts/ runs, with tiny settings (STYLE.md section 11)."""
+"""Every script in scripts/ runs, with tiny settings."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Long physics checks of the simulator (``pytest -m slow``): one orbit of free tumble,
 and the gravity-gradient pitch libration.
 
-Tolerances and their reasons are stated in each test (STYLE.md section 7).
+Tolerances and their reasons are stated in each test.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ pytestmark = pytest.mark.slow
 
 
 def test_torque_free_tumble_one_orbit_at_2_5_ms():
-    # The issue's test: 35 rpm on all axes, no torque, one orbit at 400 km
+    # The one-orbit check: 35 rpm on all axes, no torque, one orbit at 400 km
     # (5553.6 s), dt = 0.0025 s fixed. adaptive_step = false switches the
     # rate-adaptive rule off: at its default it takes 10-11 steps per 0.1 s at
     # 35 rpm whatever timestep_s says (test_timestep_setting_is_the_step_taken_at_35_rpm
@@ -115,7 +115,7 @@ def test_gravity_gradient_pitch_libration_period(name):
     euler = rec["euler321_bo_rad"]
     angle = euler[:, case["index"]]
     period = libration_period_s(rec["t_s"], angle)
-    # Small-amplitude closed form (STYLE.md section 7; Hughes 1986, ch. 9):
+    # Small-amplitude closed form (Hughes 1986, ch. 9):
     # 2 pi / (n sqrt(3 (J_along - J_nadir) / J_normal)), about 3549 s. Within 1 %.
     assert abs(period / closed_form - 1) < 0.01, (period, closed_form)
 

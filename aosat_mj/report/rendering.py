@@ -216,6 +216,8 @@ def plot_envelope(doc: dict, path: Path) -> None:
     a.set(xlabel="spin target [rpm]", ylabel="regolith mass [kg]",
           title="safe (o) / unsafe (x); line: largest safe mass")
     b.axhline(1.0, color="k", lw=0.8)
+    if not any(p["wheel_momentum_ratio"] is not None for p in pts):
+        b.text(0.5, 0.5, "no J_xx in the run summaries", ha="center", transform=b.transAxes)
     b.set(xlabel="regolith mass [kg]", ylabel="J_xx omega / wheel momentum at the trip",
           title="wheel demand (above 1: the fail-safe fires)")
     c.set(xlabel="regolith mass [kg]", ylabel="bed centre centrifugal acceleration [milli-g]",
