@@ -17,19 +17,10 @@ import mujoco
 import numpy as np
 
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.model import AosatModel, build_model
+from aosat_mj.model import AosatModel, build_model, parallel_axis_kgm2
 from aosat_mj.rotations import cross_rows, quat_to_matrix_wxyz
 
 GROUPS = ("bus", "wheel", "regolith")
-
-
-def parallel_axis_kgm2(mass_kg: np.ndarray, rho_m: np.ndarray) -> np.ndarray:
-    """Inertia of point masses about the origin of ``rho_m`` [kg m^2], (3, 3).
-
-    sum_k m_k (|rho_k|^2 I - rho_k rho_k^T): the parallel-axis term that adds
-    to the bodies' own inertias. ``mass_kg`` (K,), ``rho_m`` (K, 3).
-    """
-    return (mass_kg @ np.sum(rho_m * rho_m, axis=1)) * np.eye(3) - (mass_kg[:, None] * rho_m).T @ rho_m
 
 
 def group_matrix(aosat: AosatModel, bodies: np.ndarray) -> np.ndarray:
@@ -63,13 +54,13 @@ class RigidLedger:
         rot = d.ximat[bodies].reshape(-1, 3, 3)
         own = np.einsum("kij,kj,klj->kil", rot, m.body_inertia[bodies], rot)
         rho = x - x_cm
-        shift = (np.sum(rho * rho, axis=1)[:, None, None] * np.eye(3)
-                 - rho[:, :, None] * rho[:, None, :]) * mass[:, None, None]
         self.com_body_m = x_cm - d.xpos[parts.bus_body_id]
         reg = np.isin(bodies, parts.regolith_body_ids)
         self.regolith_com_body_m = (mass[reg] @ x[reg] / mass[reg].sum() - d.xpos[parts.bus_body_id]
                                     if reg.any() else np.full(3, np.nan))
-        self.group_inertia_body_kgm2 = np.einsum("gk,kij->gij", group_matrix(parts, bodies), own + shift)
+        # Each part's inertia about the system centre of mass: its bodies' own, shifted.
+        self.group_inertia_body_kgm2 = np.array([own[sel].sum(axis=0) + parallel_axis_kgm2(mass[sel], rho[sel])
+                                                 for sel in group_matrix(parts, bodies) > 0])
         self.inertia_body_kgm2 = self.group_inertia_body_kgm2.sum(axis=0)  # (3, 3) about the CoM
         self.rotor_axial_kgm2 = aosat.wheel_inertia_kgm2
 

@@ -443,6 +443,15 @@ class MassProperties:
         }
 
 
+def parallel_axis_kgm2(mass_kg: np.ndarray, rho_m: np.ndarray) -> np.ndarray:
+    """Inertia of point masses about the origin of ``rho_m`` [kg m^2], (3, 3).
+
+    sum_k m_k (|rho_k|^2 I - rho_k rho_k^T): the parallel-axis term that adds
+    to the bodies' own inertias. ``mass_kg`` (K,), ``rho_m`` (K, 3).
+    """
+    return (mass_kg @ np.sum(rho_m * rho_m, axis=1)) * np.eye(3) - (mass_kg[:, None] * rho_m).T @ rho_m
+
+
 def system_inertia_world(model: mujoco.MjModel, data: mujoco.MjData,
                          body_ids: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
     """Mass [kg], centre of mass (3,) [m] and inertia about it (3, 3) [kg m^2], world axes.
@@ -459,9 +468,7 @@ def system_inertia_world(model: mujoco.MjModel, data: mujoco.MjData,
     com = m @ x / mass
     rot = data.ximat[ids].reshape(-1, 3, 3)
     inertia_own = np.einsum("kij,kj,klj->il", rot, model.body_inertia[ids], rot)
-    d = x - com
-    inertia_shift = np.sum(m * np.sum(d * d, axis=1)) * np.eye(3) - (m[:, None] * d).T @ d
-    return mass, com, inertia_own + inertia_shift
+    return mass, com, inertia_own + parallel_axis_kgm2(m, x - com)
 
 
 def mass_properties(aosat: AosatModel, data: mujoco.MjData | None = None) -> MassProperties:

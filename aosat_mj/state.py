@@ -13,8 +13,8 @@ import numpy as np
 
 from aosat_mj.config import Scenario
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.ledger import MassState, parallel_axis_kgm2
-from aosat_mj.model import AosatModel
+from aosat_mj.ledger import MassState
+from aosat_mj.model import AosatModel, parallel_axis_kgm2
 from aosat_mj.rotations import matrix_from_euler321, matrix_to_quat_wxyz
 
 
