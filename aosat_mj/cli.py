@@ -156,7 +156,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def info_report(aosat, props, envelope=None) -> dict:
     """The ``info --json`` document (SI units, body axes B)."""
-    h_max = aosat.wheel_inertia_kgm2 * aosat.wheel_max_speed_rpm * np.pi / 30
+    from aosat_mj.constants import RAD_S_PER_RPM
+
+    h_max = aosat.wheel_inertia_kgm2 * aosat.wheel_max_speed_rpm * RAD_S_PER_RPM
     report = props.to_json()
     report.update(
         principal_axes_body=props.principal_axes_body.tolist(),

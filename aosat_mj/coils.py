@@ -22,8 +22,12 @@ RK4 stage. The arms need only be independent; a = (s L diag(mu))^-1 m.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
+
+from aosat_mj.rotations import cross3
 
 # Pole bodies of models/aosat1.xml, children of the bus.
 POLE_BODIES = ("panel_px", "panel_py", "panel_pz")
@@ -70,3 +74,19 @@ class MagnetorquerCoils:
         gravcomp[self._poles] = 1.0 - a
         gravcomp[self._bus] = 1.0 + float(a @ self._mu) / self._bus_mass
         self._model.opt.gravity[:] = _FIELD_SCALE * b_eci_t
+
+
+def mean_rotation_applied(omega_body_rad_s: np.ndarray, period_s: float, v: np.ndarray) -> np.ndarray:
+    """(1/T) integral over [0, T] of exp([omega]x t) v: a body vector's mean over a hold [body axes].
+
+    For a constant rate, exp([k]x phi) = I + sin(phi) K + (1 - cos(phi)) K^2, whose mean
+    over phi in [0, theta] is I + (1 - cos theta)/theta K + (1 - sin theta / theta) K^2.
+    """
+    wx, wy, wz = omega_body_rad_s.tolist()
+    rate = math.sqrt(wx * wx + wy * wy + wz * wz)
+    theta = rate * period_s
+    if theta < 1e-9:
+        return v
+    k = omega_body_rad_s / rate
+    kv = cross3(k, v)
+    return v + (1.0 - math.cos(theta)) / theta * kv + (1.0 - math.sin(theta) / theta) * cross3(k, kv)

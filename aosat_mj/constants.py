@@ -25,6 +25,7 @@ JD_J2000 = 2451545.0  # [day] Julian date of J2000.0, 2000-01-01 12:00 TT
 # ---------------------------------------------------------------- physical constants
 
 SPEED_OF_LIGHT_M_S = 299_792_458.0  # [m/s] exact, SI definition of the metre
+STANDARD_GRAVITY_M_S2 = 9.80665  # [m/s^2] g0, exact, 3rd CGPM (1901): to quote accelerations in g
 AU_M = 149_597_870_700.0  # [m] astronomical unit, exact, IAU 2012 Resolution B2
 # [W/m^2] nominal total solar irradiance at 1 AU, IAU 2015 Resolution B3
 # (from Kopp and Lean 2011, 1360.8 +- 0.5 W/m^2).

@@ -76,3 +76,16 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
     bx, by, bz = b[:, 0], b[:, 1], b[:, 2]
     return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=1)
+
+
+def quat_conj_mul_wxyz(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """conj(p) q for two quaternions (4,), scalar first, sign fixed so w >= 0.
+
+    On Python floats: called every control step, where NumPy on 4-vectors costs more.
+    """
+    pw, px, py, pz = p.tolist()
+    qw, qx, qy, qz = q.tolist()
+    w = pw * qw + px * qx + py * qy + pz * qz
+    out = [w, pw * qx - px * qw - py * qz + pz * qy, pw * qy + px * qz - py * qw - pz * qx,
+           pw * qz - px * qy + py * qx - pz * qw]
+    return np.array(out) if w >= 0 else -np.array(out)

@@ -30,17 +30,17 @@ import mujoco
 import numpy as np
 
 from aosat_mj import actuators, disturbances, records as rec_schema
-from aosat_mj.coils import MagnetorquerCoils
+from aosat_mj.coils import MagnetorquerCoils, mean_rotation_applied
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.disturbances import DisturbanceModels
 from aosat_mj.errors import SimulationError
 from aosat_mj.flight_software import build_flight_software
 from aosat_mj.health import MujocoWarnings, check_contained, check_stable
-from aosat_mj.ledger import LooseLedger, RigidLedger
+from aosat_mj.ledger import LooseLedger, MassState, RigidLedger
 from aosat_mj.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
 from aosat_mj.orbit_environment import OrbitEnvironment
-from aosat_mj.rotations import cross3, cross_rows
+from aosat_mj.rotations import cross3, cross_rows, quat_conj_mul_wxyz
 from aosat_mj.sensors import SensorSuite
 from aosat_mj.state import free_joint_adr, initial_motion, release, set_rigid_motion
 from aosat_mj.summary import FlightLog, run_summary
@@ -58,32 +58,6 @@ _SOLVERS = {"Newton": mujoco.mjtSolver.mjSOL_NEWTON, "CG": mujoco.mjtSolver.mjSO
 _CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
 _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
-
-
-def _quat_conj_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """conj(p) q for two quaternions (4,), scalar first, sign fixed so w >= 0 (per-step, on floats)."""
-    pw, px, py, pz = p.tolist()
-    qw, qx, qy, qz = q.tolist()
-    w = pw * qw + px * qx + py * qy + pz * qz
-    out = [w, pw * qx - px * qw - py * qz + pz * qy, pw * qy + px * qz - py * qw - pz * qx,
-           pw * qz - px * qy + py * qx - pz * qw]
-    return np.array(out) if w >= 0 else -np.array(out)
-
-
-def _mean_rotation_applied(omega_body_rad_s: np.ndarray, period_s: float, v: np.ndarray) -> np.ndarray:
-    """(1/T) integral over [0, T] of exp([omega]x t) v: a body vector's mean over a hold [body axes].
-
-    For a constant rate, exp([k]x phi) = I + sin(phi) K + (1 - cos(phi)) K^2, whose mean
-    over phi in [0, theta] is I + (1 - cos theta)/theta K + (1 - sin theta / theta) K^2.
-    """
-    wx, wy, wz = omega_body_rad_s.tolist()
-    rate = math.sqrt(wx * wx + wy * wy + wz * wz)
-    theta = rate * period_s
-    if theta < 1e-9:
-        return v
-    k = omega_body_rad_s / rate
-    kv = cross3(k, v)
-    return v + (1.0 - math.cos(theta)) / theta * kv + (1.0 - math.sin(theta) / theta) * cross3(k, kv)
 
 
 def set_physics_options(model: mujoco.MjModel, scenario: Scenario, n_particles: int) -> None:
@@ -182,6 +156,7 @@ class Simulator:
 
     @property
     def gyro(self):
+        """The gyro (a test may wrap its ``read`` to inject a fault)."""
         return self.sensors.gyro
 
     # ---------------------------------------------------------------- set-up
@@ -209,13 +184,13 @@ class Simulator:
         """Attitude and rates of the scenario, with the system centre of mass at rest at the origin."""
         env = {name: values[0] for name, values in self.environment.at_times(np.zeros(1)).items()}
         rot_bi, omega_body = initial_motion(self.scenario, env["rot_oi"], env["omega_oi_eci_rad_s"])
-        mass = self._mass or _rigid_mass_state(self.model, self.aosat)
+        mass = self._mass or MassState(self.model, self.aosat)
         set_rigid_motion(self.model, self.data, self.aosat, rot_bi, omega_body,
                          self.scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM, mass)
 
     def _release(self, t_s: float) -> None:
         """Let the stowed block go as the loose bed, the total angular momentum kept exactly."""
-        old = (self.model, self.data, self.aosat, _rigid_mass_state(self.model, self.aosat))
+        old = (self.model, self.data, self.aosat, MassState(self.model, self.aosat))
         dipole, b = self._held_dipole
         self._bind_model(self._release_aosat)
         change = release(*old, self.rigid_ledger.inertia_body_kgm2, self.rigid_ledger.rotor_axial_kgm2,
@@ -389,7 +364,7 @@ class Simulator:
         return self.sensors.read(
             t_s=s.t, omega_body_rad_s=s.omega_body, b_body_t=s.b_body, sun_body=s.sun_body,
             eclipse=s.eclipse, wheel_speed_rad_s=s.wheel_speed, dt_s=self.control_period_s,
-            q_bo_wxyz=_quat_conj_mul(rows["q_oi_wxyz"][i], s.q_bi),
+            q_bo_wxyz=quat_conj_mul_wxyz(rows["q_oi_wxyz"][i], s.q_bi),
             omega_oi_body_rad_s=s.rot_ib @ rows["omega_oi_eci_rad_s"][i])
 
     def _actuate(self, s: _Step, cmd, b_measured_body_t: np.ndarray) -> None:
@@ -486,7 +461,7 @@ class Simulator:
         if s.dipole is not _ZERO3:
             # The coils' torque turns with the body within the hold: its mean is (R A m) x B,
             # A the mean rotation over the period at the current rate.
-            m_world = s.rot_bi @ _mean_rotation_applied(s.omega_body, self.control_period_s, s.dipole)
+            m_world = s.rot_bi @ mean_rotation_applied(s.omega_body, self.control_period_s, s.dipole)
             tau_ext_world = tau_ext_world + cross3(m_world, s.b_eci)
         return tau_ext_world
 
@@ -515,12 +490,6 @@ def _payload(scenario: Scenario):
     if reg.state == "lumped":
         return LumpedRegolith(tuple(reg.position_body_m), reg.mass_kg)
     return StowedRegolith(reg.mass_kg)
-
-
-def _rigid_mass_state(model: mujoco.MjModel, aosat: AosatModel):
-    from aosat_mj.ledger import MassState
-
-    return MassState(model, aosat)
 
 
 def _progress_bar(n_steps: int):

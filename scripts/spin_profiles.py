@@ -8,7 +8,7 @@ Each case flies the shipped ``spin-loose`` scenario (release of the stowed block
 at 10 s in nominal mode, spin commanded at 60 s, de-spin at 200 s, 300 s) with
 ``spin.profile`` and ``despin.profile`` set to the case's profile. The 4 rpm
 cases carry 0.1 kg of regolith: with the Table 2 0.25 kg the wheel cannot hold
-4 rpm and the fail-safe ends the spin (``scripts/payload_envelope.py``).
+4 rpm and the fail-safe ends the spin (the ``payload-envelope`` sweep).
 
 What "bed disturbance" means here, per case, over the spin-up (the spin mode
 before the rate has settled within 2 %):

@@ -40,12 +40,11 @@ from __future__ import annotations
 import json
 import math
 
+from aosat_mj.constants import RAD_S_PER_RPM as _RPM, STANDARD_GRAVITY_M_S2 as G0_M_S2
 from aosat_mj.metrics import RATE_LIMIT_RAD_S, SETTLE_LIMIT_S, SPIN_TOLERANCE
 from aosat_mj.report.folder import Batch
 
 MASS, RATE, FRICTION = "grid.regolith.mass_kg", "grid.spin.spin_rate_rpm", "grid.regolith.friction"
-G0_M_S2 = 9.80665  # [m/s^2] standard gravity, to quote the bed's gravity in milli-g
-_RPM = math.pi / 30.0  # [rad/s per rpm]
 # Point field <- summary value (results column "out.NAME").
 _FROM_SUMMARY = {
     "spin_settle_time_s": "spin_settle_time_s", "despin_settle_time_s": "despin_settle_time_s",
