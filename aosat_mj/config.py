@@ -124,11 +124,8 @@ class ContactsSection:
     accelerations only Newton keeps it, at 5x the cost.
     """
 
-    # [s] physics step while particles fly, fixed (contacts need it). From 1 to 20 ms a
-    # 1 rpm spin-up's settle time, rate and bed dissipation agree to 2 % (README,
-    # "Contacts"), but at 4 rpm the 40 ms contacts that a 20 ms step allows let grains
-    # pressed into a corner by the de-spin sink 15 % of a radius into the walls; 10 ms
-    # (20 ms contacts) holds them. A release in a fast tumble needs a shorter step.
+    # [s] physics step while particles fly, fixed (contacts need it). 10 ms by measurement
+    # (docs/physics.md section 10): at 20 ms grains sink into the walls in a 4 rpm de-spin.
     timestep_s: float = 0.01
     integrator: str = "implicitfast"  # RK4 with CG drifts 5e-5 in 2 s (the solver's residual)
     solver: str = "CG"  # Newton costs 2-4x at 1000 particles, PGS 6-8x
