@@ -1,22 +1,29 @@
 """The ``aosat-mj`` command line.
 
 Bad input ends in one line on stderr, ``aosat-mj: error: ...``, and exit code 2.
+A run that goes unstable exits 3; an output that cannot be written (permission
+denied, a full or read-only disk) is one line, ``aosat-mj: cannot write PATH:
+[Errno N] reason``, and exit code 4, with every file written before it kept.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from aosat_mj.errors import ConfigError, SimulationError
+from aosat_mj import limits
+from aosat_mj.errors import ConfigError, SimulationError, one_line
+from aosat_mj.recording import OutputError
 
 EXIT_BAD_INPUT = 2
 EXIT_UNSTABLE = 3
+EXIT_IO_ERROR = 4
 
 
 class _Parser(argparse.ArgumentParser):
@@ -26,21 +33,34 @@ class _Parser(argparse.ArgumentParser):
         raise ConfigError(message)
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    if value is None or value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected an integer >= 0")
-    return value
+def _integer(low: int, high: int, allowed: str):
+    """An argparse type: an integer in [low, high] (the flags' bounds: aosat_mj.limits)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected {allowed}")
+        return value
+
+    return parse
+
+
+_count = _integer(0, limits.INT_ABS_MAX, "an integer >= 0")
+_seed = _integer(0, limits.SEED_MAX, "an integer in [0, 2^63 - 1]")
+_workers = _integer(1, 4096, "an integer in [1, 4096]")
 
 
 def _number(text: str) -> float:
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected a number") from None
+        value = None
+    if value is None or not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected a finite number")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="mean particle radius [mm] (default: from the grain density)")
     info.add_argument("--regolith-mass-kg", type=_number, default=0.25,
                       help="regolith mass [kg] (default 0.25, paper Table 2)")
-    info.add_argument("--seed", type=int, default=0, help="particle layout seed")
+    info.add_argument("--seed", type=_seed, default=0, help="particle layout seed")
     info.add_argument("--model", default=None, help="MJCF file (default: the shipped aosat1.xml)")
     info.add_argument("--envelope", action="store_true",
                       help="add the inertia envelope: regolith lumped at the chamber's "
@@ -68,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a scenario value, e.g. --set physics.timestep_s=0.005 (repeatable)")
     run.add_argument("--duration", type=_number, default=None, metavar="S",
                      help="simulated time [s] (default: the scenario's)")
-    run.add_argument("--seed", type=int, default=None, help="master seed (default: the scenario's)")
+    run.add_argument("--seed", type=_seed, default=None, help="master seed (default: the scenario's)")
     run.add_argument("--out", default=None, metavar="DIR",
                      help="write records.parquet, summary.json and scenario.json here")
     run.add_argument("--format", choices=("parquet", "npz"), default="parquet",
@@ -82,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "sweep .toml file (format: aosat_mj/batch/sweep.py)")
     batch.add_argument("--out", required=True, metavar="DIR",
                        help="write batch.json, runs/run_NNNNNN.json and results.parquet here")
-    batch.add_argument("--workers", type=int, default=None, metavar="N",
+    batch.add_argument("--workers", type=_workers, default=None, metavar="N",
                        help="parallel runs (default: the CPUs this process may use)")
     batch.add_argument("--executor", choices=("local", "dask"), default="local",
                        help="local process pool (default) or dask.distributed (the [dask] extra)")
@@ -115,12 +135,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except ConfigError as exc:
-        print(f"aosat-mj: error: {exc}", file=sys.stderr)
+    except ConfigError as exc:  # one line whatever the value held (a newline in a key, say)
+        print(f"aosat-mj: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SimulationError as exc:
-        print(f"aosat-mj: run stopped: {exc}", file=sys.stderr)
+        print(f"aosat-mj: run stopped: {one_line(exc)}", file=sys.stderr)
         return EXIT_UNSTABLE
+    except OutputError as exc:
+        print(f"aosat-mj: {exc}", file=sys.stderr)
+        return EXIT_IO_ERROR
     except KeyboardInterrupt:
         print("aosat-mj: interrupted", file=sys.stderr)
         return 130
@@ -131,19 +154,32 @@ def main(argv: Sequence[str] | None = None) -> int:
 # --------------------------------------------------------------------------
 
 
+# The fields the info flags set, so that a refusal names the flag the user wrote.
+_INFO_FLAGS = {"regolith.count": "--particles", "regolith.radius_m": "--radius-mm",
+               "regolith.mass_kg": "--regolith-mass-kg"}
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from aosat_mj import model as mdl
 
-    if args.particles > 0:
-        regolith = mdl.LooseRegolith(
-            count=args.particles,
-            radius_m=None if args.radius_mm is None else args.radius_mm * 1e-3,
-            seed=args.seed,
-            mass_kg=args.regolith_mass_kg,
-        )
-    else:
-        regolith = mdl.StowedRegolith(mass_kg=args.regolith_mass_kg)
-    aosat = mdl.build_model(regolith, args.model)
+    try:
+        if args.particles > 0:
+            regolith = mdl.LooseRegolith(
+                count=args.particles,
+                radius_m=None if args.radius_mm is None else args.radius_mm * 1e-3,
+                seed=args.seed,
+                mass_kg=args.regolith_mass_kg,
+            )
+            mdl.check_bed_fits(regolith, args.model)  # before the lattice is built
+        else:
+            regolith = mdl.StowedRegolith(mass_kg=args.regolith_mass_kg)
+        aosat = mdl.build_model(regolith, args.model)
+    except ConfigError as exc:
+        text = str(exc)
+        for name, flag in _INFO_FLAGS.items():
+            if text.startswith(name):
+                raise ConfigError(f"{flag} {getattr(args, flag[2:].replace('-', '_'))}: {text}") from None
+        raise
     props = mdl.mass_properties(aosat)
     envelope = mdl.inertia_envelope(args.regolith_mass_kg, args.model) if args.envelope else None
     report = info_report(aosat, props, envelope)
@@ -224,11 +260,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from aosat_mj.run import fly
 
     scenario = load_scenario(args.scenario, args.overrides, duration_s=args.duration, seed=args.seed)
-    if args.rerun and not args.rerun.endswith(".rrd"):
-        raise ConfigError(f"--rerun = {args.rerun!r} is not allowed: expected a FILE.rrd")
+    if args.rerun:  # every output checked before the run, and before --out is made
+        if not args.rerun.endswith(".rrd") or Path(args.rerun).is_dir():
+            raise ConfigError(f"--rerun = {args.rerun!r} is not allowed: expected a FILE.rrd (not a folder)")
+        recording.check_output_dir(Path(args.rerun).parent, f"--rerun {args.rerun!r}: its folder")
     out = recording.check_output_dir(args.out) if args.out else None
-    if args.rerun:
-        recording.check_output_dir(Path(args.rerun).parent)
     summary = fly(scenario, out_dir=out, rrd=args.rerun, records_format=args.format, progress=not args.quiet)
     if not args.quiet:
         print(_run_line(summary))

@@ -5,12 +5,31 @@ has a documented default. An unknown section or key, a value of the wrong
 type or out of range is a ``ConfigError`` naming ``section.key``, the value
 and what is allowed. ``--set section.key=value`` overrides use the same path.
 
+Every number is checked once, on load, before anything is computed: a float
+must be finite (no field takes NaN or infinity), an integer lies within its
+bounds, and a value has a physical range where physics gives one (an orbit
+whose perigee is above 100 km, an inclination in [0, 180] deg, a friction
+coefficient in [0, 2]); the bounds and their reasons are in
+``aosat_mj.limits``. ``orbit.epoch_utc`` is a string or a TOML datetime with
+its zone (``2027-01-01T12:00:00Z``).
+
+The control grid. A run is flown in whole control periods
+(``physics.control_period_s``, 0.1 s by default), so ``scenario.duration_s``
+(``--duration``) must be a whole number of periods and every event's ``t_s``
+must fall on a control step (to a relative 1e-9): ``--duration 0.26`` is
+refused, with the nearest allowed values (0.2 or 0.3), rather than flown as
+0.3 s. A run's records must fit in 2 GiB (step and derived fields of
+``aosat_mj.records`` for each recorded step, ``duration_s / control_period_s /
+recording.decimation`` of them, plus the particle samples): a longer run
+raises ``recording.decimation`` or is split.
+
 Shipped scenarios live in ``aosat_mj/scenarios/NAME.toml``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -19,7 +38,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from aosat_mj import constants
+from aosat_mj import constants, limits
 from aosat_mj.actuators import ReactionWheelParams
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
@@ -36,6 +55,31 @@ def _positive(name: str, value: float, unit: str) -> None:
     _require(value > 0 and math.isfinite(value), name, value, f"a value > 0 {unit}")
 
 
+def _within(name: str, value: float, low: float, high: float, unit: str) -> None:
+    _require(low <= value <= high, name, value, f"a value in [{low:g}, {high:g}] {unit}".rstrip())
+
+
+def _angles(name: str, values, limit: float = limits.MAX_ANGLE_DEG) -> None:
+    _require(all(abs(x) <= limit for x in values), name, list(values) if len(values) > 1 else values[0],
+             f"angles in [-{limit:g}, {limit:g}] deg")
+
+
+def _check_steps_per_period(name: str, period_s: float, step_name: str, step_s: float,
+                            default_step_s: float) -> int:
+    """The physics steps in a control period: an integer in [1, MAX_STEPS_PER_CONTROL], or a ConfigError.
+
+    Too many steps names the step when it is not its default (1e-300 s), else the period (1e9 s).
+    """
+    cap = limits.MAX_STEPS_PER_CONTROL
+    ratio = period_s / step_s
+    n = round(ratio) if ratio <= 2 * cap else None  # ratio may be inf: round() would overflow
+    if (n is None or n > cap) and step_s != default_step_s:
+        _require(False, step_name, step_s, f"a step >= {name} / {cap} = {period_s / cap:g} s")
+    _require(n is not None and 1 <= n <= cap and abs(ratio - n) < limits.GRID_RTOL * ratio, name, period_s,
+             f"an integer multiple of {step_name} = {step_s:g} s, 1 to {cap} of them")
+    return n
+
+
 @dataclass(frozen=True)
 class ScenarioSection:
     """What the run is."""
@@ -48,6 +92,8 @@ class ScenarioSection:
 
     def __post_init__(self):
         _positive("scenario.duration_s", self.duration_s, "s")
+        _require(isinstance(self.seed, int) and 0 <= self.seed <= limits.SEED_MAX, "scenario.seed",
+                 self.seed, "an integer in [0, 2^63 - 1]")
         _require(self.stop_on_mode in ("", *MODES), "scenario.stop_on_mode", self.stop_on_mode,
                  '"" or ' + " or ".join(map(repr, MODES)))
 
@@ -65,17 +111,36 @@ class OrbitSection:
     epoch_utc: str = "2027-01-01T12:00:00Z"
 
     def __post_init__(self):
-        _require(self.altitude_km > 100 and math.isfinite(self.altitude_km), "orbit.altitude_km",
-                 self.altitude_km, "an altitude > 100 km")
+        _require(limits.MIN_PERIGEE_ALTITUDE_KM < self.altitude_km <= limits.MAX_ALTITUDE_KM,
+                 "orbit.altitude_km", self.altitude_km,
+                 f"an altitude in (100, {limits.MAX_ALTITUDE_KM:g}] km (the Earth's Hill sphere)")
         _require(0 <= self.eccentricity < 1, "orbit.eccentricity", self.eccentricity,
                  "a value in [0, 1)")
-        from aosat_mj.environment import julian_date_from_iso
+        # The perigee above the atmosphere: (R + h) (1 - e) - R > 100 km.
+        a_km = constants.R_EARTH_EQ_M / 1e3 + self.altitude_km
+        e_max = 1 - (constants.R_EARTH_EQ_M / 1e3 + limits.MIN_PERIGEE_ALTITUDE_KM) / a_km
+        _require(self.eccentricity < e_max, "orbit.eccentricity", self.eccentricity,
+                 f"a value < {e_max:.6g}, so that with orbit.altitude_km = {self.altitude_km:g} the perigee "
+                 "is above 100 km")
+        _within("orbit.inclination_deg", self.inclination_deg, 0.0, 180.0, "deg")
+        for name in ("raan_deg", "arg_perigee_deg", "arg_latitude_deg"):
+            _angles(f"orbit.{name}", (getattr(self, name),))
+        self.epoch_year()
 
+    def epoch_year(self, after_s: float = 0.0) -> float:
+        """Decimal year of the epoch plus ``after_s`` [s]; a ConfigError naming orbit.epoch_utc
+        unless it is an ISO 8601 time within the field model's years (IGRF-14: 2025-2030)."""
+        from aosat_mj.environment import SECONDS_PER_DAY, decimal_year_from_jd, julian_date_from_iso
+
+        lo, hi = constants.IGRF14_EPOCH_YEAR, constants.IGRF14_VALID_UNTIL_YEAR
         try:
-            julian_date_from_iso(self.epoch_utc)
-        except ValueError:
-            raise ConfigError(f"orbit.epoch_utc = {self.epoch_utc!r} is not allowed: expected an "
-                              f"ISO 8601 UTC time such as '2027-01-01T12:00:00Z'") from None
+            year = float(decimal_year_from_jd(julian_date_from_iso(self.epoch_utc) + after_s / SECONDS_PER_DAY))
+        except (ValueError, OverflowError):
+            year = None
+        _require(year is not None and lo <= year <= hi, "orbit.epoch_utc", self.epoch_utc,
+                 f"an ISO 8601 UTC time such as '2027-01-01T12:00:00Z', the run within {lo:g}-{hi:g} "
+                 "(IGRF-14, the field model)" + (f"; the run would end in {year:.2f}" if after_s and year else ""))
+        return year
 
 
 @dataclass(frozen=True)
@@ -93,15 +158,21 @@ class PhysicsSection:
     # [rad/s] 35 rpm on each axis (6.35 rad/s, the convergence case) plus 2 % for its wheel's
     # nutation, so that this case takes exactly timestep_s steps.
     adaptive_reference_rate_rad_s: float = 6.5
+    # Numerical health, watched as the run flies (aosat_mj.health: the defaults' reasons).
+    # [-] largest drift of the total angular momentum from what the external torques explain
+    max_momentum_drift: float = 1e-2
+    # [rad] largest rotation of the bus in one physics step
+    max_rotation_per_step_rad: float = 0.5
 
     def __post_init__(self):
         _positive("physics.timestep_s", self.timestep_s, "s")
+        _positive("physics.max_momentum_drift", self.max_momentum_drift, "(a fraction)")
+        _positive("physics.max_rotation_per_step_rad", self.max_rotation_per_step_rad, "rad")
         _positive("physics.control_period_s", self.control_period_s, "s")
-        ratio = self.control_period_s / self.timestep_s
-        _require(abs(ratio - round(ratio)) < 1e-9 * ratio and round(ratio) >= 1,
-                 "physics.control_period_s", self.control_period_s,
-                 f"an integer multiple of physics.timestep_s = {self.timestep_s}")
-        _positive("physics.adaptive_reference_rate_rad_s", self.adaptive_reference_rate_rad_s, "rad/s")
+        _check_steps_per_period("physics.control_period_s", self.control_period_s, "physics.timestep_s",
+                                self.timestep_s, PhysicsSection.timestep_s)
+        _within("physics.adaptive_reference_rate_rad_s", self.adaptive_reference_rate_rad_s,
+                *limits.ADAPTIVE_RATE_RANGE_RAD_S, "rad/s")
         _require(self.integrator in ("RK4", "implicitfast", "Euler", "implicit"),
                  "physics.integrator", self.integrator, '"RK4", "implicitfast", "Euler" or "implicit"')
 
@@ -141,8 +212,9 @@ class ContactsSection:
                  '"CG", "Newton" or "PGS"')
         _require(self.cone in ("elliptic", "pyramidal"), "contacts.cone", self.cone,
                  '"elliptic" or "pyramidal"')
-        _require(self.iterations >= 1, "contacts.iterations", self.iterations, "an integer >= 1")
-        _positive("contacts.tolerance", self.tolerance, "")
+        _require(1 <= self.iterations <= limits.MAX_SOLVER_ITERATIONS, "contacts.iterations", self.iterations,
+                 f"an integer in [1, {limits.MAX_SOLVER_ITERATIONS}]")
+        _require(0 < self.tolerance <= 1, "contacts.tolerance", self.tolerance, "a relative residual in (0, 1]")
 
 
 @dataclass(frozen=True)
@@ -159,6 +231,10 @@ class InitialSection:
         _require(self.rate_frame in ("inertial", "orbit"), "initial.rate_frame", self.rate_frame,
                  '"inertial" or "orbit"')
         _require(self.mode in MODES, "initial.mode", self.mode, " or ".join(map(repr, MODES)))
+        cap = limits.MAX_BODY_RATE_RPM
+        _require(all(abs(w) <= cap for w in self.omega_body_rpm), "initial.omega_body_rpm",
+                 list(self.omega_body_rpm), f"rates in [-{cap:g}, {cap:g}] rpm per axis")
+        _angles("initial.euler321_bo_deg", self.euler321_bo_deg)
 
 
 @dataclass(frozen=True)
@@ -186,8 +262,9 @@ class RegolithSection:
     def __post_init__(self):
         _require(self.state in ("stowed", "lumped", "loose"), "regolith.state", self.state,
                  '"stowed", "lumped" or "loose"')
-        _positive("regolith.mass_kg", self.mass_kg, "kg")
-        from aosat_mj.model import _chamber_of, check_bed_fits
+        from aosat_mj.model import _chamber_of, _check_regolith_mass, check_bed_fits
+
+        _check_regolith_mass(self.mass_kg)
 
         p = [float(v) for v in self.position_body_m]
         _require(bool(_chamber_of(None).contains(np.array([p]))[0]), "regolith.position_body_m", p,
@@ -303,7 +380,8 @@ class RecordingSection:
     decimation: int = 1  # keep every n-th control step
 
     def __post_init__(self):
-        _require(self.decimation >= 1, "recording.decimation", self.decimation, "an integer >= 1")
+        _require(1 <= self.decimation <= limits.MAX_DECIMATION, "recording.decimation", self.decimation,
+                 "an integer in [1, 2^31]")
 
 
 @dataclass(frozen=True)
@@ -351,6 +429,7 @@ class Scenario:
     events: tuple[Event, ...] = ()
 
     def __post_init__(self):
+        self._check_run_size()
         releases = [e for e in self.events if e.action == "release"]
         if releases and (self.regolith.state != "stowed" or len(releases) > 1):
             raise ConfigError(f"events: a release at t_s = {releases[-1].t_s} is not allowed: expected "
@@ -361,8 +440,10 @@ class Scenario:
         if releases or self.regolith.state == "loose":
             c, period = self.contacts, self.physics.control_period_s
             ratio = period / c.timestep_s
-            _require(abs(ratio - round(ratio)) < 1e-9 * ratio and round(ratio) >= 1, "contacts.timestep_s",
-                     c.timestep_s, f"a divisor of physics.control_period_s = {period} s")
+            n = round(ratio) if ratio <= 2 * limits.MAX_STEPS_PER_CONTROL else 0  # no round(inf)
+            _require(1 <= n <= limits.MAX_STEPS_PER_CONTROL and abs(ratio - n) < limits.GRID_RTOL * ratio,
+                     "contacts.timestep_s", c.timestep_s, f"a divisor of physics.control_period_s = "
+                     f"{period:g} s, at most {limits.MAX_STEPS_PER_CONTROL} steps in it")
             _require(self.regolith.solref_timeconst_s >= 2 * c.timestep_s - 1e-12,
                      "regolith.solref_timeconst_s", self.regolith.solref_timeconst_s,
                      f">= 2 contacts.timestep_s = {2 * c.timestep_s:g} s (MuJoCo would clamp it silently)")
@@ -382,6 +463,28 @@ class Scenario:
         except ValueError as exc:
             raise ConfigError(" ".join(str(exc).split())) from None
 
+    def _check_run_size(self) -> None:
+        """The duration and the events on the control grid, the wheel within its limit, the records
+        within ``limits.MAX_RECORD_BYTES`` (module docstring)."""
+        period, duration = self.physics.control_period_s, self.scenario.duration_s
+        n_steps = limits.grid_steps("scenario.duration_s", duration, period, "physics.control_period_s")
+        for e in self.events:
+            limits.grid_steps("events.t_s", e.t_s, period, "physics.control_period_s", minimum=0)
+        w_max = self.reaction_wheel.max_speed_rpm
+        _require(abs(self.initial.wheel_speed_rpm) <= w_max, "initial.wheel_speed_rpm", self.initial.wheel_speed_rpm,
+                 f"a speed within reaction_wheel.max_speed_rpm = {w_max:g} rpm either way")
+        n_records = (n_steps + self.recording.decimation - 1) // self.recording.decimation + 1
+        loose = self.regolith.state == "loose" or any(e.action == "release" for e in self.events)
+        size = limits.record_bytes(n_records, self.regolith.count if loose else 0)
+        if size > limits.MAX_RECORD_BYTES:
+            raise ConfigError(
+                f"scenario.duration_s = {duration!r} is not allowed with recording.decimation = "
+                f"{self.recording.decimation}: its {n_records} records would take {size / 2**30:.3g} GiB, over "
+                f"the {limits.MAX_RECORD_BYTES / 2**30:g} GiB cap; expected a duration <= "
+                f"{duration * limits.MAX_RECORD_BYTES / size:.6g} s, or a larger recording.decimation (>= "
+                f"{math.ceil(self.recording.decimation * size / limits.MAX_RECORD_BYTES)})")
+        self.orbit.epoch_year(after_s=duration)
+
     def to_dict(self) -> dict:
         """Plain nested dict (TOML/JSON-able), the inverse of ``scenario_from_dict``."""
         out = dataclasses.asdict(self)
@@ -398,32 +501,40 @@ _SECTIONS = {f.name: f for f in dataclasses.fields(Scenario) if f.name != "event
 
 
 def _coerce(path: str, value: Any, default: Any) -> Any:
-    """Check ``value`` against the type of the field's default and convert it."""
+    """Check ``value`` against the type of the field's default and convert it.
+
+    Every number must be finite (no field takes NaN or infinity) and every
+    integer fit 64 bits; the field's own range is its section's to check.
+    """
     if isinstance(default, bool):
         _require(isinstance(value, bool), path, value, "true or false")
         return value
     if isinstance(default, int):
-        _require(isinstance(value, int) and not isinstance(value, bool), path, value, "an integer")
+        _require(isinstance(value, int) and not isinstance(value, bool) and abs(value) <= limits.INT_ABS_MAX,
+                 path, value, "an integer (64-bit)")
         return value
-    if isinstance(default, float):
-        _require(isinstance(value, (int, float)) and not isinstance(value, bool), path, value,
-                 "a number")
+    if isinstance(default, float) or default is None:  # None: an optional number, e.g. bdot.k
+        if default is None and value is None:  # JSON's null (scenario.json): not given
+            return None
+        _require(limits.is_number(value), path, value, "a finite number")
         return float(value)
     if isinstance(default, str):
+        if isinstance(value, datetime.datetime) and path.endswith("_utc"):
+            return _utc_text(path, value)
         _require(isinstance(value, str), path, value, "a string")
         return value
-    if default is None:  # an optional number, e.g. mode_manager.spin_max_duration_s or bdot.k
-        if value is None:  # JSON's null (scenario.json): not given
-            return None
-        _require(isinstance(value, (int, float)) and not isinstance(value, bool), path, value,
-                 "a number")
-        return float(value)
     if isinstance(default, tuple):
-        ok = (isinstance(value, (list, tuple)) and len(value) == len(default)
-              and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value))
-        _require(ok, path, value, f"a list of {len(default)} numbers")
+        ok = (isinstance(value, (list, tuple)) and len(value) == len(default) and all(map(limits.is_number, value)))
+        _require(ok, path, value, f"a list of {len(default)} finite numbers")
         return tuple(float(x) for x in value)
     raise TypeError(f"unsupported field type at {path}")
+
+
+def _utc_text(path: str, moment: datetime.datetime) -> str:
+    """A TOML datetime (``2027-01-01T12:00:00Z``) as the ISO 8601 UTC text the field holds."""
+    _require(moment.tzinfo is not None, path, moment.isoformat(),
+             "a time with its zone, e.g. 2027-01-01T12:00:00Z (a local time is not guessed)")
+    return moment.astimezone(datetime.timezone.utc).isoformat().replace("+00:00", "Z")
 
 
 def _section_from_dict(name: str, cls: type, table: Any) -> Any:
@@ -509,13 +620,28 @@ def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
 
 
 def load_scenario(name_or_path: str, overrides: Sequence[str] = (), *, duration_s: float | None = None,
-                  seed: int | None = None) -> Scenario:
-    """Load, override and validate a scenario: the one entry point of the CLI and the batch runner."""
-    data = apply_overrides(load_scenario_dict(name_or_path), overrides)
+                  seed: int | None = None, base: Mapping | None = None) -> Scenario:
+    """Load, override and validate a scenario: the one entry point of the CLI and the batch runner.
+
+    ``base``: the scenario file's parsed table, when the caller has read it
+    already (a sweep validates each run from the one reading).
+    """
+    data = apply_overrides(load_scenario_dict(name_or_path) if base is None else base, overrides)
     scenario_table = data.setdefault("scenario", {})
+    _require(isinstance(scenario_table, dict), "scenario", scenario_table, "a table")
     scenario_table.setdefault("name", Path(name_or_path).stem)
+    flags = {}  # a value given by a flag is named as the user wrote it
     if duration_s is not None:
         scenario_table["duration_s"] = duration_s
+        flags["scenario.duration_s"] = "--duration"
     if seed is not None:
         scenario_table["seed"] = seed
-    return scenario_from_dict(data)
+        flags["scenario.seed"] = "--seed"
+    try:
+        return scenario_from_dict(data)
+    except ConfigError as exc:
+        text = str(exc)
+        for name, flag in flags.items():
+            if text.startswith(f"{name} = "):
+                raise ConfigError(flag + text[len(name):]) from None
+        raise

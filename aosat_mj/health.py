@@ -14,6 +14,10 @@ from aosat_mj.model import AosatModel
 # default contact settings); past 10 % of its radius outside the inner volume a
 # particle is taken to have left the chamber.
 CONTAINMENT_TOLERANCE = 0.1
+# [s] how often the momentum and energy books are checked in flight (and at the end)
+BOOKS_CHECK_PERIOD_S = 10.0
+# [-] largest energy a loose bed may seem to create, over the largest kinetic energy
+MAX_ENERGY_GAIN_REL = 0.05
 
 
 def check_stable(data: mujoco.MjData, t_s: float, warnings: list[str]) -> None:
@@ -49,3 +53,65 @@ class MujocoWarnings:
 
     def __exit__(self, *exc) -> None:
         mujoco.set_mju_user_warning(self._previous)
+
+
+class ConservationWatch:
+    """The books of the total angular momentum, and of a loose bed's energy, kept as the run flies.
+
+    Angular momentum: the total about the system centre of mass, H(t), must stay
+    H(0) plus the impulse of the external torques. The drift
+    |H - H(0) - impulse| / scale, with scale the largest of |H(0)|, |impulse| and
+    the parts' |h| seen so far (a spin-up from rest has H = 0 but |h_wheel| =
+    |h_bus| > 0), is the integrator's error plus the impulse's (the coils' is
+    their mean over each hold at the hold's starting rate, exact for a constant
+    rate). Energy: a loose bed can only dissipate, so the energy it has
+    dissipated may fall below zero only by the integrators' error.
+
+    ``max_drift`` and ``energy_gain_j`` keep the worst seen, for the summary.
+    """
+
+    def __init__(self, max_momentum_drift: float, max_energy_gain_rel: float):
+        self.max_momentum_drift = max_momentum_drift
+        self.max_energy_gain_rel = max_energy_gain_rel
+        self.h0_eci_nms: np.ndarray | None = None
+        self.scale_nms = 0.0
+        self.max_drift = 0.0
+        self.energy_gain_rel = 0.0  # [-] largest energy created over the largest kinetic energy
+        self._energy_scale_j = 0.0
+
+    def check_momentum(self, t_s: float, h_eci_nms: np.ndarray, impulse_eci_nms: np.ndarray,
+                       parts_nms: float) -> None:
+        """Compare H(t) [N m s, ECI] with H(0) + impulse; ``parts_nms`` is sum of the parts' |h|."""
+        if self.h0_eci_nms is None:
+            self.h0_eci_nms = h_eci_nms.copy()
+        self.scale_nms = max(self.scale_nms, float(np.linalg.norm(self.h0_eci_nms)),
+                             float(np.linalg.norm(impulse_eci_nms)), parts_nms, 1e-300)
+        drift = float(np.linalg.norm(h_eci_nms - self.h0_eci_nms - impulse_eci_nms)) / self.scale_nms
+        self.max_drift = max(self.max_drift, drift) if math.isfinite(drift) else math.inf
+        if not drift <= self.max_momentum_drift:  # NaN fails too
+            raise SimulationError(
+                f"the angular momentum diverged by t = {t_s:.3f} s: it drifted by {drift:.3g} of its "
+                f"scale {self.scale_nms:.3g} N m s from what the external torques explain, above "
+                f"physics.max_momentum_drift = {self.max_momentum_drift:g} (a step too long for the "
+                "rate, or an unphysical state)")
+
+    def check_energy(self, t_s: float, dissipated_j: float, kinetic_energy_j: float) -> None:
+        """A loose bed's dissipated energy [J] must not fall below minus the integrators' error."""
+        self._energy_scale_j = max(self._energy_scale_j, kinetic_energy_j, 1e-300)
+        gain = -dissipated_j / self._energy_scale_j
+        self.energy_gain_rel = max(self.energy_gain_rel, gain) if math.isfinite(gain) else math.inf
+        if not gain <= self.max_energy_gain_rel:
+            raise SimulationError(
+                f"the loose bed created energy by t = {t_s:.3f} s: {-dissipated_j:.3g} J, "
+                f"{gain:.3g} of the kinetic energy {self._energy_scale_j:.3g} J, above "
+                f"{self.max_energy_gain_rel:g} (contacts too stiff for their step, or an unphysical state)")
+
+
+def check_step_rotation(t_s: float, rate_rad_s: float, step_s: float, limit_rad: float) -> None:
+    """The bus may turn at most ``limit_rad`` in one physics step of ``step_s`` [s]."""
+    rotation = rate_rad_s * step_s
+    if not rotation <= limit_rad:
+        raise SimulationError(
+            f"the rotation per step diverged by t = {t_s:.3f} s: the bus turns {rotation:.3g} rad in one "
+            f"{step_s:.3g} s step at {rate_rad_s:.4g} rad/s, above physics.max_rotation_per_step_rad = "
+            f"{limit_rad:g} rad (the rate is beyond what the step can follow)")

@@ -64,6 +64,15 @@ class RigidLedger:
         self.inertia_body_kgm2 = self.group_inertia_body_kgm2.sum(axis=0)  # (3, 3) about the CoM
         self.rotor_axial_kgm2 = aosat.wheel_inertia_kgm2
 
+    def momentum_eci_nms(self, rot_bi: np.ndarray, omega_body_rad_s: np.ndarray,
+                         wheel_speed_rad_s: float) -> tuple[np.ndarray, float]:
+        """Total angular momentum about the system centre of mass [N m s, ECI] at one instant,
+        and the sum of its parts' magnitudes [N m s] (the ``records`` formulas, for one row)."""
+        h_body = self.group_inertia_body_kgm2 @ omega_body_rad_s  # (3 parts, 3)
+        h_body[1, 0] += self.rotor_axial_kgm2 * wheel_speed_rad_s
+        h_eci = h_body @ rot_bi.T
+        return h_eci.sum(axis=0), float(np.linalg.norm(h_eci, axis=1).sum())
+
     def records(self, records: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Centre of mass, inertia, momenta and kinetic energy of a rigid run, vectorised.
 
@@ -197,6 +206,14 @@ class LooseLedger:
             self.work_in_j += (torque_rotor * turned + 0.5 * self.control_period_s
                                * float(tau_world @ (omega_world0 + omega_world)))
         return rotor_angle
+
+    def books(self, data: mujoco.MjData, state) -> tuple[np.ndarray, float, float | None, float]:
+        """Total angular momentum [N m s, ECI], the sum of the parts' |h| [N m s], the energy the
+        bed has dissipated [J] (None before the first loose step) and the kinetic energy [J]."""
+        h_groups, energy_groups = self.mass.momentum_energy(data, *state)
+        energy = float(energy_groups.sum())
+        dissipated = None if self.energy_ref_j is None else self.work_in_j - (energy - self.energy_ref_j)
+        return h_groups.sum(axis=0), float(np.linalg.norm(h_groups, axis=1).sum()), dissipated, energy
 
     def hold(self, data, state, rotor_torque_nm, rotor_angle, wheel_speed_rad_s, tau_ext_world,
              omega_world) -> None:

@@ -27,6 +27,7 @@ import numpy as np
 
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
+from aosat_mj import limits
 from aosat_mj.resources import default_model_path
 
 # Particles are placed on a cubic lattice whose cell exceeds the largest
@@ -94,13 +95,15 @@ class LooseRegolith:
                  "a radius > 0 m, or none to derive it from the grain density")
         _require(0 <= self.radius_spread < 1, "regolith.radius_spread", self.radius_spread,
                  "a fraction in [0, 1)")
-        _require(self.grain_density_kg_m3 > 0, "regolith.grain_density_kg_m3",
-                 self.grain_density_kg_m3, "a density > 0 kg/m^3")
-        _require(self.friction >= 0, "regolith.friction", self.friction, "a coefficient >= 0")
-        _require(self.solref_timeconst_s > 0, "regolith.solref_timeconst_s",
-                 self.solref_timeconst_s, "a time constant > 0 s")
-        _require(self.solref_dampratio > 0, "regolith.solref_dampratio", self.solref_dampratio,
-                 "a damping ratio > 0")
+        _require(0 < self.grain_density_kg_m3 <= limits.MAX_GRAIN_DENSITY_KG_M3, "regolith.grain_density_kg_m3",
+                 self.grain_density_kg_m3,
+                 f"a density in (0, {limits.MAX_GRAIN_DENSITY_KG_M3:g}] kg/m^3 (osmium, the densest solid)")
+        _require(0 <= self.friction <= limits.MAX_FRICTION, "regolith.friction", self.friction,
+                 f"a coefficient in [0, {limits.MAX_FRICTION:g}] (dry rock on rock: 0.3-0.9)")
+        _require(0 < self.solref_timeconst_s <= 1, "regolith.solref_timeconst_s",
+                 self.solref_timeconst_s, "a time constant in (0, 1] s")
+        _require(0 < self.solref_dampratio <= 100, "regolith.solref_dampratio", self.solref_dampratio,
+                 "a damping ratio in (0, 100]")
         _require(self.restitution is None or 0 < self.restitution < 1, "regolith.restitution",
                  self.restitution, "a coefficient in (0, 1)")
         _require(self.fill in ("top", "random"), "regolith.fill", self.fill, '"top" or "random"')
@@ -124,8 +127,8 @@ MAX_PARTICLES = 10000
 
 
 def _check_regolith_mass(mass_kg: float) -> None:
-    _require(mass_kg > 0 and math.isfinite(mass_kg), "regolith.mass_kg", mass_kg,
-             "a mass > 0 kg")
+    _require(0 < mass_kg <= limits.MAX_REGOLITH_MASS_KG, "regolith.mass_kg", mass_kg,
+             f"a mass in (0, {limits.MAX_REGOLITH_MASS_KG:g}] kg (the chamber full of solid iron-nickel)")
 
 
 # --------------------------------------------------------------------------
@@ -215,15 +218,53 @@ def _chamber_of(model_path: str | None) -> Chamber:
     return chamber_from_spec(load_spec(model_path))
 
 
+def _lattice_cells(extent_m: np.ndarray, r_max_m: float) -> float:
+    """Cells of the packing lattice for a largest radius ``r_max_m`` (a float: it may exceed int64)."""
+    return float(np.prod(np.floor(extent_m / (2 * r_max_m * (1 + _LATTICE_CLEARANCE)))))
+
+
 def check_bed_fits(bed: LooseRegolith, model_path: str | Path | None = None) -> None:
     """Raise ConfigError (naming regolith.*) unless the bed packs into the chamber.
 
     Checked at configuration time with the bed's own seed. The lattice's capacity
     depends on the largest radius only, which other seeds change by a few per
-    cent at most; ``build_model`` checks the bed it actually builds.
+    cent at most; ``build_model`` checks the bed it actually builds. A radius
+    derived from the grain density names ``regolith.mass_kg``, the value that
+    set it, and the mass that would fit.
     """
-    pack_particles_body_m(particle_radii_m(bed), _chamber_of(None if model_path is None else str(model_path)),
-                          bed.fill, bed.seed)
+    chamber = _chamber_of(None if model_path is None else str(model_path))
+    radii = particle_radii_m(bed)
+    r_max = float(np.max(radii))
+    extent = chamber.max_body_m - chamber.min_body_m
+    r_fit = float(np.min(extent)) / 2 / (1 + _LATTICE_CLEARANCE)  # largest radius that fits
+    cells = _lattice_cells(extent, r_max)
+    # The smallest largest radius whose lattice stays within MAX_LATTICE_CELLS (cells ~ V / cell^3).
+    r_small = (float(np.prod(extent)) / limits.MAX_LATTICE_CELLS) ** (1 / 3) / 2 / (1 + _LATTICE_CLEARANCE)
+    too_big = r_max >= r_fit or _lattice_cells(extent, r_max) < bed.count
+    too_small = cells > limits.MAX_LATTICE_CELLS
+    if (too_big or too_small) and bed.radius_m is None:
+        # r is proportional to the cube root of the mass: the mass that would give the limit radius.
+        if too_big:  # the largest radius whose lattice holds the count, by bisection
+            lo, hi = 0.0, r_max
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if mid < r_fit and _lattice_cells(extent, mid) >= bed.count else (lo, mid)
+            r_limit = lo
+        else:
+            r_limit = r_small * 1.01
+        limit = bed.mass_kg * (r_limit / r_max) ** 3
+        raise ConfigError(
+            f"regolith.mass_kg = {bed.mass_kg!r} is not allowed with regolith.count = {bed.count} and "
+            f"regolith.grain_density_kg_m3 = {bed.grain_density_kg_m3:g}: its particles would be up to "
+            f"{r_max * 1e3:.3g} mm in radius; expected a mass {'<' if too_big else '>'} {limit:.3g} kg "
+            f"(particles {'under' if too_big else 'over'} {r_limit * 1e3:.3g} mm)")
+    if too_small:
+        spread = 1 + bed.radius_spread
+        raise ConfigError(
+            f"regolith.radius_m = {bed.radius_m!r} is not allowed: expected a mean radius > "
+            f"{r_small / spread * 1e3:.3g} mm (with regolith.radius_spread = {bed.radius_spread:g}): smaller "
+            f"particles make a packing lattice of {cells:.3g} cells, over {limits.MAX_LATTICE_CELLS:g}")
+    pack_particles_body_m(radii, chamber, bed.fill, bed.seed)
 
 
 def build_model(regolith: Regolith = StowedRegolith(), model_path: str | Path | None = None,

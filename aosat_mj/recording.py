@@ -2,7 +2,10 @@
 
 Every file is written to a temporary name beside its target and renamed into
 place (``os.replace`` is atomic on POSIX), so an interrupted write never
-leaves a half-written file where a good one was.
+leaves a half-written file where a good one was; ``StagedFiles`` does the same
+for several files that belong together. A write that fails (permission denied,
+a read-only or full disk) raises ``OutputError``, "cannot write PATH: [Errno N]
+reason", and leaves the target as it was.
 
 Parquet layout: one row per record, one column per scalar component, named
 by the record schema (``aosat_mj.records``): vectors get ``_x``/``_y``/``_z``
@@ -16,8 +19,10 @@ npz and the Rerun recording only.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
 import tempfile
 from pathlib import Path
 from typing import Mapping
@@ -44,10 +49,26 @@ def flatten_records(records: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         if values.ndim == 1:
             columns[name] = values
         elif suffixes:
-            flat = values.reshape(len(values), -1)
+            flat = values.reshape(len(values), int(np.prod(values.shape[1:])))  # -1 fails on 0 rows
             for j, suffix in enumerate(suffixes):
                 columns[f"{name}_{suffix}"] = flat[:, j]
     return columns
+
+
+class OutputError(OSError):
+    """A file could not be written: ``cannot write PATH: [Errno N] reason``, one line.
+
+    Raised by every writer here for any ``OSError`` (permission denied, a read-only
+    or full disk, a path under a file), with ``errno`` and ``filename`` kept. It is
+    an I/O fault, not bad input: the command line exits 4 on it.
+    """
+
+    def __init__(self, path: str | os.PathLike, cause: OSError):
+        super().__init__(cause.errno, cause.strerror or str(cause), os.fspath(path))
+
+    def __str__(self) -> str:
+        reason = f"[Errno {self.errno}] {self.strerror}" if self.errno is not None else self.strerror
+        return f"cannot write {self.filename}: {reason}"
 
 
 def _umask() -> int:
@@ -56,27 +77,108 @@ def _umask() -> int:
     return mask
 
 
+@contextlib.contextmanager
+def signals_deferred():
+    """Hold SIGINT and SIGTERM until the block ends, so that a few renames happen together.
+
+    Only where ``signal.pthread_sigmask`` exists (POSIX); a signal that arrives in
+    the block is delivered, and Ctrl-C raises, as soon as it ends.
+    """
+    held = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+
+
+class StagedFiles:
+    """Files written to temporaries beside their targets, then renamed into place together.
+
+    ``stage(path, write)`` calls ``write(tmp)`` on ``.NAME.XXXX.part`` beside ``path``;
+    ``commit()`` renames every staged file into place with SIGINT and SIGTERM held
+    (``signals_deferred``). Used as a context manager, an exception (or Ctrl-C)
+    before the commit removes every temporary and leaves every target as it was.
+    Any ``OSError`` becomes an ``OutputError`` naming the target.
+    """
+
+    def __init__(self):
+        self.staged: list[tuple[Path, Path]] = []  # (temporary, target)
+
+    def stage(self, path: str | os.PathLike, write) -> Path:
+        """Write ``path``'s content with ``write(tmp)`` to a temporary beside it; the temporary."""
+        path = Path(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+        except OSError as exc:
+            raise OutputError(path, exc) from None
+        os.close(fd)
+        tmp = Path(name)
+        self.staged.append((tmp, path))  # before write: discard() removes it whatever happens
+        try:
+            write(name)
+            os.chmod(name, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
+        except OutputError:
+            raise
+        except OSError as exc:
+            raise OutputError(path, exc) from None
+        return tmp
+
+    def commit(self, remove_first: tuple[Path, ...] = ()) -> None:
+        """Unlink ``remove_first`` (a manifest that is about to be wrong), then rename all into place."""
+        with signals_deferred():
+            for path in remove_first:
+                try:
+                    Path(path).unlink(missing_ok=True)
+                except OSError as exc:
+                    raise OutputError(path, exc) from None
+            while self.staged:
+                tmp, path = self.staged[0]
+                try:
+                    os.replace(tmp, path)
+                except OSError as exc:
+                    raise OutputError(path, exc) from None
+                self.staged.pop(0)
+
+    def discard(self) -> None:
+        """Remove the temporaries not yet renamed into place."""
+        for tmp, _ in self.staged:
+            tmp.unlink(missing_ok=True)
+        self.staged.clear()
+
+    def __enter__(self) -> "StagedFiles":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.discard()
+
+
 def atomic_write(path: str | Path, write) -> None:
     """Call ``write(tmp)`` on a temporary name beside ``path``, then rename it into place.
 
-    An interrupted or failed ``write`` leaves nothing behind and ``path`` as it was.
+    An interrupted or failed ``write`` leaves nothing behind and ``path`` as it was;
+    an ``OSError`` is raised as an ``OutputError`` naming ``path``.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with StagedFiles() as files:
+        files.stage(path, write)
+        files.commit()
 
 
-def write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
-    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
+def _write(path: str | Path, write, files: StagedFiles | None) -> None:
+    """Write ``path`` atomically now, or stage it in ``files`` to be committed with others."""
+    if files is None:
+        atomic_write(path, write)
+    else:
+        files.stage(path, write)
+
+
+def write_text(path: str | Path, text: str, *, files: StagedFiles | None = None) -> None:
+    """Write ``text`` to ``path`` atomically (or stage it in ``files``)."""
+    _write(path, lambda tmp: Path(tmp).write_text(text), files)
 
 
 def json_default(value):
@@ -88,15 +190,15 @@ def json_default(value):
     raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
 
 
-def write_json(path: str | Path, document: Mapping) -> None:
-    """Write ``document`` as indented JSON, atomically."""
+def write_json(path: str | Path, document: Mapping, *, files: StagedFiles | None = None) -> None:
+    """Write ``document`` as indented JSON, atomically (or stage it in ``files``)."""
     text = json.dumps(document, indent=2, default=json_default, allow_nan=True)
-    atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text + "\n"))
+    _write(path, lambda tmp: Path(tmp).write_text(text + "\n"), files)
 
 
 def write_parquet(path: str | Path, records: Mapping[str, np.ndarray],
-                  metadata: Mapping[str, Mapping] | None = None) -> None:
-    """Write the records as a Parquet table (zstd-compressed), atomically."""
+                  metadata: Mapping[str, Mapping] | None = None, *, files: StagedFiles | None = None) -> None:
+    """Write the records as a Parquet table (zstd-compressed), atomically (or stage it in ``files``)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -104,16 +206,16 @@ def write_parquet(path: str | Path, records: Mapping[str, np.ndarray],
     if metadata:
         table = table.replace_schema_metadata(
             {k: json.dumps(v, default=json_default) for k, v in metadata.items()})
-    atomic_write(Path(path), lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+    _write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"), files)
 
 
-def write_npz(path: str | Path, records: Mapping[str, np.ndarray]) -> None:
-    """Write the records unflattened as a compressed ``.npz``, atomically."""
+def write_npz(path: str | Path, records: Mapping[str, np.ndarray], *, files: StagedFiles | None = None) -> None:
+    """Write the records unflattened as a compressed ``.npz``, atomically (or stage it in ``files``)."""
     def write(tmp):
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **{k: np.asarray(v) for k, v in records.items()})
 
-    atomic_write(Path(path), write)
+    _write(path, write, files)
 
 
 def read_parquet(path: str | Path) -> dict[str, np.ndarray]:
@@ -124,8 +226,8 @@ def read_parquet(path: str | Path) -> dict[str, np.ndarray]:
     return {name: table.column(name).to_numpy() for name in table.column_names}
 
 
-def check_output_dir(out: str | Path) -> Path:
-    """Create ``out`` if needed and prove it writable, before any run starts."""
+def check_output_dir(out: str | Path, flag: str = "--out") -> Path:
+    """Create ``out`` if needed and prove it writable, before any run starts; errors name ``flag``."""
     path = Path(out)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -133,6 +235,6 @@ def check_output_dir(out: str | Path) -> Path:
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ConfigError(f"--out = {str(out)!r} is not allowed: expected a writable folder "
+        raise ConfigError(f"{flag} = {str(out)!r} is not allowed: expected a writable folder "
                           f"({exc.strerror or exc})") from None
     return path

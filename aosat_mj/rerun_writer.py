@@ -432,7 +432,23 @@ def write_rrd(path: str | os.PathLike, records: Mapping[str, np.ndarray],
               geometry: Mapping, *, application_id: str = "aosat-mj",
               recording_name: str | None = None,
               max_frames_3d: int = MAX_FRAMES_3D) -> None:
-    """Write a Rerun recording of a run's records to ``path`` (.rrd).
+    """Write a Rerun recording of a run's records to ``path`` (.rrd), atomically.
+
+    Written beside the target and renamed into place: an interrupted write never
+    leaves a half-written recording where a good one was. The arguments are
+    ``rrd_writer``'s.
+    """
+    atomic_write(path, rrd_writer(records, geometry, application_id=application_id,
+                                  recording_name=recording_name, max_frames_3d=max_frames_3d))
+
+
+def rrd_writer(records: Mapping[str, np.ndarray], geometry: Mapping, *, application_id: str = "aosat-mj",
+               recording_name: str | None = None, max_frames_3d: int = MAX_FRAMES_3D):
+    """A function ``write(path)`` that saves a Rerun recording of a run's records to ``path``.
+
+    ``write_rrd`` calls it on a temporary file; ``aosat_mj.run`` stages it with
+    the run's other outputs (``recording.StagedFiles``). The records are checked
+    here, before anything is written.
 
     Reads arrays only; no viewer is started. Time series get one point per
     record. The 3D content (attitude transform, B / Sun / nadir arrows,
@@ -442,8 +458,6 @@ def write_rrd(path: str | os.PathLike, records: Mapping[str, np.ndarray],
 
     Parameters
     ----------
-    path : str or os.PathLike
-        Output file; overwritten if present.
     records : mapping of str to ndarray
         Record arrays, first dimension n, in time order (``t_s`` non-decreasing).
         ``t_s`` (n,) [s] and ``q_bi_wxyz`` (n, 4) (body to ECI, scalar first)
@@ -485,8 +499,8 @@ def write_rrd(path: str | os.PathLike, records: Mapping[str, np.ndarray],
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     if not rec.is_enabled():
         # RERUN=off in the environment would otherwise give an empty file.
-        raise RuntimeError("rerun logging is disabled (RERUN=off?): cannot write "
-                           f"{os.fspath(path)!r}")
+        raise RuntimeError("rerun logging is disabled (RERUN=off?): cannot write a recording")
+
     def write(tmp: str) -> None:
         rec.save(tmp)
         try:
@@ -501,6 +515,4 @@ def write_rrd(path: str | os.PathLike, records: Mapping[str, np.ndarray],
         finally:
             rec.disconnect()
 
-    # Written beside the target and renamed into place: an interrupted write never
-    # leaves a half-written recording where a good one was.
-    atomic_write(path, write)
+    return write

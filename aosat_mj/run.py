@@ -1,7 +1,32 @@
-"""The one way to fly a scenario and write its outputs: the CLI, the batch worker and the scripts call ``fly``."""
+"""The one way to fly a scenario and write its outputs: the CLI, the batch worker and the scripts call ``fly``.
+
+What a run leaves is all or nothing. Every output of a run (records, scenario,
+summary, Rerun recording, wherever it goes) is first written whole to a
+temporary file beside its target (``.NAME.XXXX.part``); only then, with SIGINT
+and SIGTERM held, is the folder's previous ``manifest.json`` removed, every
+temporary renamed into place, and a new ``manifest.json`` renamed in last:
+
+- interrupted (Ctrl-C, SIGTERM, an exception) or failed (permission denied, a
+  full or read-only disk) while the outputs are written, the run leaves no
+  file behind and every previous file, manifest included, as it was;
+- killed (SIGKILL, power loss) during the few renames, the folder has no
+  ``manifest.json``: it says that the folder is not one complete run. No
+  folder ever holds a manifest over files of two runs.
+
+``manifest.json`` is ``{"run_id", "scenario", "seed", "files": {path: sha256}}``:
+``run_id`` is the sha256 of the resolved scenario (which holds the seed), a
+path is relative to the folder when inside it (a ``--rerun`` file elsewhere is
+listed by its absolute path). ``check_outputs(folder)`` says whether a folder
+is one complete run. Outputs of the previous run that this run does not write
+(``records.parquet`` after a ``--format npz`` run) are removed when the new
+manifest is in place. A write that fails raises ``recording.OutputError``
+("cannot write PATH: [Errno N] reason"; exit code 4 on the command line).
+"""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 from pathlib import Path
 
@@ -11,6 +36,7 @@ from aosat_mj.model import rerun_geometry
 from aosat_mj.simulator import RunResult, Simulator
 
 RECORDS_FORMATS = ("parquet", "npz")
+MANIFEST = "manifest.json"
 
 
 def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str | os.PathLike | None = None,
@@ -23,8 +49,8 @@ def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str |
     scenario
         The validated configuration; with its seed it fixes the run.
     out_dir
-        If given, ``records.<records_format>``, ``scenario.json`` and
-        ``summary.json`` are written here.
+        If given, ``records.<records_format>``, ``scenario.json``,
+        ``summary.json`` and, last, ``manifest.json`` are written here.
     rrd
         If given, a Rerun recording is written to this ``.rrd`` file.
     records_path
@@ -37,9 +63,9 @@ def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str |
     recording_name
         Name of the Rerun recording (default: the scenario's name and seed).
 
-    Every file is written atomically: an interrupted run never leaves a
-    half-written file. A run that stops early (``summary["error"]`` set) still
-    writes its records up to the stop.
+    The outputs are written all or nothing (module docstring). A run that
+    stops early (``summary["error"]`` set) still writes its records up to the
+    stop. Raises ``recording.OutputError`` if an output cannot be written.
     """
     if records_format not in RECORDS_FORMATS:
         raise ValueError(f"records_format = {records_format!r} is not allowed: expected one of "
@@ -53,26 +79,99 @@ def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str |
 
 def write_outputs(sim: Simulator, result: RunResult, out_dir=None, rrd=None, *, records_path=None,
                   records_format: str = "parquet", recording_name: str | None = None) -> None:
-    """Write a flown run's records, scenario, summary and Rerun recording where asked."""
+    """Write a flown run's records, scenario, summary and Rerun recording where asked, all or nothing."""
     scenario = sim.scenario
-    if out_dir is not None:
-        out = Path(out_dir)
-        _write_records(out / f"records.{records_format}", result, scenario)
-        recording.write_json(out / "scenario.json", scenario.to_dict())
-        recording.write_json(out / "summary.json", result.summary)
-    if records_path is not None:
-        _write_records(Path(records_path), result, scenario)
-    if rrd is not None:
-        from aosat_mj.rerun_writer import write_rrd
+    with recording.StagedFiles() as files:
+        if out_dir is not None:
+            out = Path(out_dir)
+            _write_records(out / f"records.{records_format}", result, scenario, files)
+            recording.write_json(out / "scenario.json", scenario.to_dict(), files=files)
+            recording.write_json(out / "summary.json", result.summary, files=files)
+        if records_path is not None:
+            _write_records(Path(records_path), result, scenario, files)
+        if rrd is not None:
+            from aosat_mj.rerun_writer import rrd_writer
 
-        name = recording_name or f"{scenario.scenario.name} seed {scenario.scenario.seed}"
-        write_rrd(rrd, result.records, {**rerun_geometry(sim.aosat), "mode_names": list(MODES)},
-                  recording_name=name)
+            name = recording_name or f"{scenario.scenario.name} seed {scenario.scenario.seed}"
+            files.stage(rrd, rrd_writer(result.records, {**rerun_geometry(sim.aosat), "mode_names": list(MODES)},
+                                        recording_name=name))
+        if out_dir is None:
+            files.commit()
+            return
+        previous = _manifest_files(out)
+        manifest = _manifest(scenario, out, files.staged)
+        recording.write_json(out / MANIFEST, manifest, files=files)
+        files.commit(remove_first=(out / MANIFEST,))
+    for name in set(previous) - set(manifest["files"]) - {MANIFEST}:
+        # The previous run's outputs that this one did not replace (only inside out).
+        if not Path(name).is_absolute() and ".." not in Path(name).parts:
+            (out / name).unlink(missing_ok=True)
 
 
-def _write_records(path: Path, result: RunResult, scenario: Scenario) -> None:
+def _write_records(path: Path, result: RunResult, scenario: Scenario, files: recording.StagedFiles) -> None:
     if path.suffix == ".npz":
-        recording.write_npz(path, result.records)
+        recording.write_npz(path, result.records, files=files)
     else:
         recording.write_parquet(path, result.records, {"summary": result.summary,
-                                                       "scenario": scenario.to_dict()})
+                                                       "scenario": scenario.to_dict()}, files=files)
+
+
+def run_id(scenario: Scenario) -> str:
+    """The sha256 of a resolved scenario (its seed included): what names a run."""
+    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"), default=recording.json_default)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """The sha256 of a file's bytes, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _listed(out: Path, path: Path) -> str:
+    """``path`` as the manifest names it: relative to ``out`` when inside it, else absolute."""
+    path = Path(os.path.abspath(path))
+    try:
+        return path.relative_to(Path(os.path.abspath(out))).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def _manifest(scenario: Scenario, out: Path, staged) -> dict:
+    return {"run_id": run_id(scenario), "scenario": scenario.scenario.name, "seed": scenario.scenario.seed,
+            "files": {_listed(out, target): file_sha256(tmp) for tmp, target in staged}}
+
+
+def _manifest_files(out: Path) -> list[str]:
+    """The files the manifest in ``out`` lists; none if it is missing or unreadable."""
+    try:
+        files = json.loads((out / MANIFEST).read_text(encoding="utf-8")).get("files", {})
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError):
+        return []
+    return list(files) if isinstance(files, dict) else []
+
+
+def check_outputs(out_dir: str | os.PathLike) -> list[str]:
+    """What is wrong with a run's output folder: ``[]`` when it holds one complete run.
+
+    Each problem is one line: no (or an unreadable) ``manifest.json``, or a
+    listed file that is missing or whose sha256 differs.
+    """
+    out = Path(out_dir)
+    try:
+        manifest = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+        files = manifest["files"]
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+        return [f"{str(out / MANIFEST)!r} is missing or unreadable: the folder is not one complete run"]
+    problems = []
+    for name, sha in files.items():
+        path = Path(name) if Path(name).is_absolute() else out / name
+        try:
+            if file_sha256(path) != sha:
+                problems.append(f"{str(path)!r} is not the file the manifest lists (sha256 differs)")
+        except OSError as exc:
+            problems.append(f"{str(path)!r} cannot be read: {exc.strerror or exc}")
+    return problems

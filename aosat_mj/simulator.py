@@ -36,7 +36,10 @@ from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.disturbances import DisturbanceModels
 from aosat_mj.errors import SimulationError
 from aosat_mj.flight_software import build_flight_software
-from aosat_mj.health import MujocoWarnings, check_contained, check_stable
+from aosat_mj.health import (
+    MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, check_contained, check_stable,
+    check_step_rotation,
+)
 from aosat_mj.ledger import LooseLedger, MassState, RigidLedger
 from aosat_mj.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
 from aosat_mj.orbit_environment import OrbitEnvironment
@@ -145,6 +148,9 @@ class Simulator:
         self._next_event = 0
         self._mode, self._mode_index = self.flight.mode, MODES.index(self.flight.mode)
         self._release_log: dict | None = None
+        self._impulse_eci_nms = np.zeros(3)  # [N m s] of the external torques so far
+        self.books = ConservationWatch(phys.max_momentum_drift, MAX_ENERGY_GAIN_REL)
+        self._books_every = max(1, round(BOOKS_CHECK_PERIOD_S / self.control_period_s))  # control steps
         self._step = _Step()
         self.time_s = 0.0  # [s] time of the current control step
         self._flown = False
@@ -229,6 +235,7 @@ class Simulator:
             if bar is not None:
                 bar.close()
         log.wall_time_s = time.perf_counter() - wall0
+        log.impulse_eci_nms = self._impulse_eci_nms
         return self._finish(rec, n_written, particles, log)
 
     def _loop(self, n_steps, decimation, stop_on_mode, rec, particles, log, bar) -> int:
@@ -249,7 +256,7 @@ class Simulator:
                         i_rec += 1
                     if last:
                         break
-                    log.impulse_eci_nms += tau_ext_world * self.control_period_s
+                    self._impulse_eci_nms += tau_ext_world * self.control_period_s
                     log.physics_steps += self._nstep_next
                     self._physics_step(k, warnings)
                     if bar is not None and k % 1000 == 999:
@@ -283,6 +290,8 @@ class Simulator:
         log.final_mode = self.mode
         log.transitions, log.refused = self.flight.transitions, self.flight.refused
         log.ledger_check = self.loose_ledger.check if self.loose_ledger else None
+        log.momentum_drift_max = self.books.max_drift
+        log.energy_gain_max = self.books.energy_gain_rel if log.loose else None
         if self._release_log is not None:
             log.release = {**{k: v for k, v in self._release_log.items() if k != "record"},
                            "t_s": float(records["t_s"][release_row])}
@@ -311,6 +320,8 @@ class Simulator:
         Returns the external torque on the system held over the period (world axes) [N m].
         """
         s = self._begin_step(k, i_rec)
+        if k % self._books_every == 0 or not apply:
+            self._check_books(s)
         readings = self._sense(s)
         cmd = self.flight(readings)
         self._actuate(s, cmd, readings.b_body_t)
@@ -324,6 +335,16 @@ class Simulator:
             self.loose_ledger.hold(self.data, s.mass, s.motor + s.friction, s.rotor_angle, s.wheel_speed,
                                    tau_ext_world, s.omega_world)
         return tau_ext_world
+
+    def _check_books(self, s: _Step) -> None:
+        """The momentum (and a loose bed's energy) against what the external torques explain."""
+        if self._rigid:
+            h, parts = self.rigid_ledger.momentum_eci_nms(s.rot_bi, s.omega_body, s.wheel_speed)
+        else:
+            h, parts, dissipated, energy = self.loose_ledger.books(self.data, s.mass)
+            if dissipated is not None:
+                self.books.check_energy(s.t, dissipated, energy)
+        self.books.check_momentum(s.t, h, self._impulse_eci_nms, parts)
 
     def _begin_step(self, k: int, i_rec: int) -> _Step:
         """Fire due events, read the environment's row and the bus's pose and rates."""
@@ -418,8 +439,11 @@ class Simulator:
     def _apply(self, s: _Step) -> None:
         """Hold the commands over the control period: coils, motor, bearing friction, step size."""
         d, a = self.data, self.aosat
+        rate = self._rotation_rate(s.omega_body, s.wheel_speed)
         if self._adaptive:
-            self._nstep_next = self._adaptive_steps(s.omega_body, s.wheel_speed)
+            self._nstep_next = self._adaptive_steps(rate)
+        check_step_rotation(s.t, rate, self.control_period_s / self._nstep_next,
+                            self.scenario.physics.max_rotation_per_step_rad)
         if s.dipole is not _ZERO3 or self._coils_on:  # a zero dipole held: nothing to set
             self.coils.set(s.dipole, s.b_eci)
             self._coils_on = s.dipole is not _ZERO3
@@ -465,17 +489,20 @@ class Simulator:
             tau_ext_world = tau_ext_world + cross3(m_world, s.b_eci)
         return tau_ext_world
 
-    def _adaptive_steps(self, omega_body_rad_s: np.ndarray, wheel_speed_rad_s: float) -> int:
+    def _rotation_rate(self, omega_body_rad_s: np.ndarray, wheel_speed_rad_s: float) -> float:
+        """The fastest rotation in play [rad/s]: the bus rate plus the nutation the wheel's
+        momentum drives, J_a |Omega| / sqrt(J_yy J_zz)."""
+        wx, wy, wz = omega_body_rad_s.tolist()
+        return math.sqrt(wx * wx + wy * wy + wz * wz) + self._wheel_nutation_per_rad_s * abs(wheel_speed_rad_s)
+
+    def _adaptive_steps(self, rate: float) -> int:
         """Fewest equal physics steps in this control period that turn the body by <= theta_max.
 
-        theta_max = reference rate x ``physics.timestep_s`` (0.065 rad by default,
-        about the converged 35 rpm x 0.01 s). The fastest rotation in play is the
-        bus rate plus the nutation the wheel's momentum drives, J_a |Omega| / sqrt(J_yy J_zz).
-        The step is never longer than the control period. The timestep set here
-        is the one MuJoCo uses for the next ``mj_step`` call.
+        ``rate`` is ``_rotation_rate`` [rad/s]; theta_max = reference rate x
+        ``physics.timestep_s`` (0.065 rad by default, about the converged 35 rpm
+        x 0.01 s). The step is never longer than the control period. The timestep
+        set here is the one MuJoCo uses for the next ``mj_step`` call.
         """
-        wx, wy, wz = omega_body_rad_s.tolist()
-        rate = math.sqrt(wx * wx + wy * wy + wz * wz) + self._wheel_nutation_per_rad_s * abs(wheel_speed_rad_s)
         nstep = min(self._max_steps, max(1, math.ceil(rate * self.control_period_s / self._max_rotation)))
         if nstep != self._nstep_next:
             self.model.opt.timestep = self.control_period_s / nstep

@@ -25,6 +25,8 @@ class FlightLog:
     loose: bool = False  # a loose bed was flown at some point
     ledger_check: dict | None = None  # the loose ledger against MuJoCo's subtree quantities
     release: dict | None = None  # t_s, n_particles, bus_rate_change_rad_s
+    momentum_drift_max: float = 0.0  # [-] the in-flight momentum books' worst drift
+    energy_gain_max: float | None = None  # [-] a loose bed's worst energy created, of its kinetic energy
 
 
 def momentum_drift_rel(records: dict[str, np.ndarray], impulse_eci_nms: np.ndarray) -> float:
@@ -66,6 +68,8 @@ def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightL
         "final_rate_bo_rad_s": float(np.linalg.norm(records["omega_bo_body_rad_s"][-1])) if n else None,
         "final_wheel_speed_rpm": float(records["wheel_speed_rpm"][-1]) if n else None,
         "angular_momentum_drift_rel": momentum_drift_rel(records, log.impulse_eci_nms),
+        "momentum_drift_max_rel": log.momentum_drift_max,
+        "bed_energy_created_max_rel": log.energy_gain_max,
         "final_mode": log.final_mode,
         "mode_transitions": list(log.transitions),
         "refused_commands": list(log.refused),

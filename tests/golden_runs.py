@@ -24,24 +24,29 @@ GOLDEN_DIR = Path(__file__).with_name("golden")
 WALL_CLOCK_KEYS = ("wall_time_s", "real_time_factor")
 N_SAMPLES = 8  # decimated rows kept per record, for a readable diff
 
-# name -> (shipped scenario, duration [s], replacement events or None)
-RUNS: dict[str, tuple[str, float, list[dict] | None]] = {
-    "tumble": ("tumble", 200.0, None),
-    "detumble": ("detumble", 200.0, None),
-    "spin": ("spin", 200.0, None),
-    "despin": ("despin", 200.0, None),
-    "spin-loose": ("spin-loose", 240.0, None),
-    # The concept of operations compressed: release, spin and de-spin within minutes.
+# name -> (shipped scenario, duration [s], replacement events or None, overrides)
+RUNS: dict[str, tuple[str, float, list[dict] | None, dict]] = {
+    "tumble": ("tumble", 200.0, None, {}),
+    "detumble": ("detumble", 200.0, None, {}),
+    "spin": ("spin", 200.0, None, {}),
+    "despin": ("despin", 200.0, None, {}),
+    "spin-loose": ("spin-loose", 240.0, None, {}),
+    # The concept of operations compressed into 300 s: the end of a de-tumble (a short
+    # hold), nominal, release, spin, de-spin and back to nominal.
     "conops": ("conops", 300.0, [{"t_s": 60.0, "action": "release"},
                                  {"t_s": 100.0, "action": "mode", "value": "spin"},
-                                 {"t_s": 220.0, "action": "mode", "value": "despin"}]),
+                                 {"t_s": 220.0, "action": "mode", "value": "despin"}],
+               {"initial": {"omega_body_rpm": [0.04, -0.03, 0.03]},
+                "mode_manager": {"detumble_hold_s": 30.0}}),
 }
 
 
 def scenario_for(name: str):
-    base, duration_s, events = RUNS[name]
+    base, duration_s, events, overrides = RUNS[name]
     data = load_scenario_dict(base)
     data.setdefault("scenario", {}).update(name=base, duration_s=duration_s)
+    for section, table in overrides.items():
+        data.setdefault(section, {}).update(table)
     if events is not None:
         data["events"] = events
     return scenario_from_dict(data)

@@ -282,9 +282,12 @@ def test_commanded_mode_event_switches_at_its_time(tmp_path):
 
 def test_unstable_run_stops_with_the_time_and_keeps_finite_records():
     # MuJoCo's explicit Euler at 0.1 s on the 35 rpm tumble (omega dt = 0.6 rad)
-    # blows up within seconds (docs/physics.md section 10).
+    # blows up within seconds (docs/physics.md section 10). The books and the rotation
+    # limit, which would stop it first (test_numerical_health.py), are lifted so that
+    # the state itself goes non-finite.
     scenario = tumble_scenario(600.0, physics={"timestep_s": 0.1, "control_period_s": 0.1,
-                                               "integrator": "Euler"})
+                                               "integrator": "Euler", "max_rotation_per_step_rad": 10.0,
+                                               "max_momentum_drift": 1e6})
     result = Simulator(scenario).run()
     assert result.error is not None
     match = re.search(r"t = (\d+\.\d+) s", result.error)

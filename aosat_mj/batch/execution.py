@@ -31,14 +31,31 @@ Each run is flown by ``aosat_mj.run.fly``, as ``aosat-mj run`` flies it. What
 DIR holds is ``aosat_mj.batch.results``'s; ``results.parquet`` is rebuilt
 from the run files every few completions and at the end, so an interrupted
 batch still has a usable table. ``--resume`` redoes exactly the runs whose
-JSON file is missing, unreadable or not this run's. With ``--save-records``
-on a cluster, DIR must be on a filesystem the workers share.
+JSON file is missing, unreadable, fails its checksum, is not this run's, or
+records an I/O fault. With ``--save-records`` on a cluster, DIR must be on a
+filesystem the workers share.
+
+State that cannot go stale or double up:
+
+- A batch holds ``DIR/.lock`` (``flock``) for its whole life; the kernel drops
+  it when the batch ends, however it ends. A second batch on DIR is refused,
+  one line, exit 2. Under the lock, and only then, the temporaries that
+  interrupted writes left (``TEMPORARIES``) are removed.
+- The local pool's forkserver and workers die with the batch, kill -9
+  included (``aosat_mj.batch.lifeline``).
+- An output that cannot be written (``recording.OutputError``: permission
+  denied, a full or read-only disk) is that run's failure, never the batch's:
+  in a worker, the run is recorded as failed with "cannot write PATH: [Errno N]
+  reason"; for its run file, the run is counted as failed, named on stderr, and
+  flown again by ``--resume``. Only a ``results.parquet`` that cannot be written
+  at the end, after every run, stops the command: exit 4, with the run files kept.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import datetime
+import errno
 import multiprocessing
 import os
 import sys
@@ -48,7 +65,8 @@ from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 from aosat_mj import __version__, recording
-from aosat_mj.batch.results import (STATUSES, finished_run, flatten_summary, read_json_object, run_document,
+from aosat_mj.batch.lifeline import die_with_parent
+from aosat_mj.batch.results import (STATUSES, flatten_summary, read_json_object, run_document, run_file_state,
                                     run_name, write_results)
 from aosat_mj.batch.sweep import RunSpec, Sweep, load_sweep
 from aosat_mj.errors import ConfigError, one_line
@@ -66,6 +84,8 @@ def run_one(spec: RunSpec) -> dict:
 
         summary = fly(spec.scenario, records_path=spec.records_path, rrd=spec.rrd_path,
                       recording_name=f"run {spec.index} seed {spec.seed}")
+    except recording.OutputError as exc:  # "cannot write PATH: [Errno N] ...": redone on --resume
+        return run_document(spec, "failed", one_line(exc), time.perf_counter() - t0, {})
     except Exception as exc:  # a run's failure is data: record it, let the batch go on
         return run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"),
                             time.perf_counter() - t0, {})
@@ -84,8 +104,10 @@ def mp_context():
     methods = multiprocessing.get_all_start_methods()
     if "forkserver" in methods:
         ctx = multiprocessing.get_context("forkserver")
-        # Workers fork from a server that has MuJoCo and the simulator imported.
-        ctx.set_forkserver_preload(["aosat_mj.run", "aosat_mj.batch.execution", "scipy.spatial.transform"])
+        # Workers fork from a server that has MuJoCo and the simulator imported, and
+        # that dies with the batch (aosat_mj.batch.lifeline).
+        ctx.set_forkserver_preload(["aosat_mj.batch.lifeline", "aosat_mj.run", "aosat_mj.batch.execution",
+                                    "scipy.spatial.transform"])
         return ctx
     return multiprocessing.get_context("spawn")
 
@@ -133,7 +155,8 @@ class _Executors:
     def make(self) -> cf.Executor:
         if self.client is not None:
             return self.client.get_executor(pure=False)  # every run a task of its own, unhashed
-        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp_context())
+        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp_context(),
+                                      initializer=die_with_parent)
 
     @staticmethod
     def abort(executor: cf.Executor) -> None:
@@ -219,6 +242,55 @@ def _execute(todo: Sequence[RunSpec], executors: _Executors, on_done: Callable[[
 # --------------------------------------------------------------------------
 
 
+LOCK_FILE = ".lock"
+# What interrupted writes of a batch leave (recording.StagedFiles names them .NAME.XXXX.part).
+TEMPORARIES = (".batch.json.*.part", ".results.parquet.*.part", "runs/.run_*.part")
+
+
+def lock_out_dir(out: Path) -> int:
+    """Lock ``out`` for this batch (``flock`` on ``out/.lock``); the open descriptor.
+
+    The kernel drops the lock when the descriptor is closed or the process dies,
+    however it dies. ConfigError (exit 2) when another batch holds it. Where
+    ``fcntl`` is missing (not POSIX) no lock is taken.
+    """
+    path = out / LOCK_FILE
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError as exc:
+        raise recording.OutputError(path, exc) from None
+    try:
+        import fcntl
+    except ImportError:
+        return fd
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
+        os.close(fd)
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise ConfigError(f"--out = {str(out)!r} is not allowed: another batch is running in it "
+                              f"(process {holder or '?'} holds {str(path)!r})") from None
+        raise ConfigError(f"--out = {str(out)!r} is not allowed: {str(path)!r} cannot be locked "
+                          f"({exc.strerror or exc})") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)  # who holds it, for the second batch's message
+    return fd
+
+
+def remove_temporaries(out: Path) -> int:
+    """Remove the temporaries that interrupted writes left in ``out`` (``TEMPORARIES``); how many.
+
+    Called only with the lock held: no other batch can be writing them.
+    """
+    n = 0
+    for pattern in TEMPORARIES:
+        for stale in out.glob(pattern):
+            stale.unlink(missing_ok=True)
+            n += 1
+    return n
+
+
 def _check_out_dir(out: Path, sweep: Sweep, resume: bool) -> dict | None:
     """``out``'s batch.json if it holds this batch and ``resume``; None if none; else an error.
 
@@ -278,39 +350,49 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
                       rrd_dir=runs_dir if save_rrd else None)
     meta = _check_out_dir(out, plan, resume)
     executors = _Executors(executor, workers, scheduler)  # dask connects here, before any write
+    lock = None
     try:
         recording.check_output_dir(out)
+        lock = lock_out_dir(out)
+        meta = _check_out_dir(out, plan, resume)  # again under the lock: another batch may have come and gone
         if meta is None:
             meta = {"sweep": plan.resolved, "sweep_sha256": plan.sha256, "n_runs": len(plan.runs),
                     "master_seed": plan.resolved["seed"], "scenario": plan.scenario_ref,
                     "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                     "aosat_mj_version": __version__}
             recording.write_json(out / "batch.json", meta)
-        runs_dir.mkdir(exist_ok=True)
-        for stale in runs_dir.glob(".run_*.part"):  # temporaries of writes that were interrupted
-            stale.unlink(missing_ok=True)
+        try:
+            runs_dir.mkdir(exist_ok=True)
+        except OSError as exc:
+            raise recording.OutputError(runs_dir, exc) from None
+        remove_temporaries(out)
         docs: dict[int, dict] = {}
-        todo = []
+        todo, redone = [], []
         for spec in plan.runs:
-            doc = finished_run(runs_dir / run_name(spec.index), spec) if resume else None
+            doc, why = run_file_state(runs_dir / run_name(spec.index), spec) if resume else (None, None)
             if doc is None:
                 todo.append(spec)
+                if why:
+                    redone.append(f"run {spec.index} flown again: {why}")
             else:
                 docs[spec.index] = doc
         n_skipped = len(docs)
         workers = executors.n_workers
         validate_s = time.perf_counter() - t0
-        stats = _run_todo(plan, out, todo, docs, executors, runner, progress, log)
+        stats = _run_todo(plan, out, todo, docs, executors, runner, progress, log, redone)
     except BaseException:
         executors.close(None)
         raise
+    finally:
+        if lock is not None:
+            os.close(lock)  # the kernel drops the lock with it (or with the process)
     stats.update(name=plan.name, out=str(out), n_runs=len(plan.runs), n_skipped=n_skipped, workers=workers,
                  executor=executor, validate_s=validate_s)
     return stats
 
 
 def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict], executors: _Executors,
-              runner, progress: bool, log) -> dict:
+              runner, progress: bool, log, redone: Sequence[str] = ()) -> dict:
     from tqdm import tqdm
 
     counts = dict.fromkeys(STATUSES, 0)
@@ -331,23 +413,35 @@ def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict]
         else:
             print(line, file=sys.stderr)
 
+    for line in redone[:_SHOW_FAILED]:
+        say(line)
+    if len(redone) > _SHOW_FAILED:
+        say(f"... and {len(redone) - _SHOW_FAILED} more run files flown again")
+
     def on_done(doc: dict) -> None:
         nonlocal n_bad, n_done, since_write, run_wall_s
-        recording.write_json(out / "runs" / run_name(doc["index"]), doc)
-        docs[doc["index"]] = doc
-        counts[doc["status"]] += 1
+        try:
+            recording.write_json(out / "runs" / run_name(doc["index"]), doc)
+            docs[doc["index"]] = doc
+            status, error = doc["status"], doc["error"]
+        except recording.OutputError as exc:  # this run's failure, not the batch's: --resume flies it
+            status, error = "failed", f"{exc} (its run file; --resume flies it again)"
+        counts[status] += 1
         run_wall_s += doc["wall_s"]
         n_done += 1
-        if doc["status"] != "ok":
+        if status != "ok":
             if n_bad < _SHOW_FAILED:
-                say(f"run {doc['index']} {doc['status']}: {doc['error']}\n  reproduce: {doc['command']}")
+                say(f"run {doc['index']} {status}: {error}\n  reproduce: {doc['command']}")
             n_bad += 1
             bar.set_postfix(failed=counts["failed"] + counts["diverged"], refresh=False)
         bar.update(1)
         since_write += 1
         if since_write >= every:
-            write_results(out, docs.values())
-            since_write = 0
+            try:
+                write_results(out, docs.values())
+                since_write = 0
+            except recording.OutputError:
+                pass  # a convenience copy: tried again at the next few and at the end
 
     t0 = time.perf_counter()
     try:
@@ -358,10 +452,17 @@ def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict]
     finally:
         bar.close()
         # From the files on disk: the table is what the run files say.
-        on_disk = [finished_run(out / "runs" / run_name(s.index), s) for s in plan.runs]
-        write_results(out, [d for d in on_disk if d is not None])
+        on_disk = [run_file_state(out / "runs" / run_name(s.index), s, redo_io_faults=False)[0]
+                   for s in plan.runs]
+        try:
+            write_results(out, [d for d in on_disk if d is not None])
+            table_error = None
+        except recording.OutputError as exc:  # raised below, unless an interrupt is on its way
+            table_error = exc
     if n_bad > _SHOW_FAILED:
         say(f"... and {n_bad - _SHOW_FAILED} more runs failed or diverged (see results.parquet)")
+    if table_error is not None:
+        raise table_error
     return {"n_done": n_done, **counts, "execute_s": time.perf_counter() - t0, "run_wall_s": run_wall_s}
 
 

@@ -8,8 +8,8 @@ through this module:
   written first (``aosat_mj.batch.sweep`` says what the resolved sweep holds).
 - ``DIR/runs/run_000042.json``, one per finished run: ``{"index", "seed",
   "grid": {key: value}, "inputs": {key: drawn value}, "status": "ok" |
-  "failed" | "diverged", "error", "wall_s", "command", "summary"}``. Vectors
-  are lists. ``summary`` is the run's summary flattened (``flatten_summary``):
+  "failed" | "diverged", "error", "wall_s", "command", "summary", "sha256"}``.
+  Vectors are lists. ``sha256`` is the checksum of the rest (``run_checksum``). ``summary`` is the run's summary flattened (``flatten_summary``):
   scalars as they are, a dict one level down as ``release.t_s``, a list as a
   JSON string (``mode_transitions_json``), plus ``n_fail_safes`` (mode
   transitions whose reason starts with "fail-safe"); ``{}`` for a failed run.
@@ -21,13 +21,17 @@ through this module:
   (``--save-rrd``): the run's records and Rerun recording.
 
 Every file is written atomically (temporary file, then ``os.replace``), so a
-run file that cannot be read was damaged after it was written: ``read_run``
-says which and why in one line; the batch's ``--resume`` redoes such a run
-(``finished_run``), and the report refuses to guess at it.
+run file that cannot be read, or whose ``sha256`` is not its content's, was
+damaged or edited after it was written: ``read_run`` says which and why in one
+line; the batch's ``--resume`` redoes such a run (``finished_run``), and the
+report refuses to guess at it. ``--resume`` also redoes a run file without a
+checksum, and a run that failed because an output could not be written
+(its error starts with "cannot write "): an I/O fault, not the run's.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -94,16 +98,40 @@ def flatten_summary(summary: Mapping) -> dict:
     return out
 
 
+IO_FAULT_PREFIX = "cannot write "  # a failed run's error that is an I/O fault (recording.OutputError)
+
+
 def run_document(spec, status: str, error: str | None, wall_s: float, summary: dict) -> dict:
-    """The document of run ``spec`` (a ``RunSpec``), as ``runs/run_XXXXXX.json`` holds it."""
-    return {"index": spec.index, "seed": spec.seed, "grid": spec.grid, "inputs": spec.inputs,
-            "status": status, "error": error, "wall_s": wall_s, "command": spec.command,
-            "summary": summary}
+    """The document of run ``spec`` (a ``RunSpec``), as ``runs/run_XXXXXX.json`` holds it, checksum last."""
+    doc = {"index": spec.index, "seed": spec.seed, "grid": spec.grid, "inputs": spec.inputs,
+           "status": status, "error": error, "wall_s": wall_s, "command": spec.command,
+           "summary": summary}
+    # As JSON will give it back (lists, plain numbers), so that the checksum reads the same.
+    doc = json.loads(json.dumps(doc, default=recording.json_default, allow_nan=True))
+    doc["sha256"] = run_checksum(doc)
+    return doc
 
 
-def read_run(path: Path) -> dict:
-    """A run document; ConfigError naming ``path`` (one line) if it is unreadable or not one."""
+def run_checksum(doc: Mapping) -> str:
+    """The sha256 of a run document's canonical JSON (sorted keys, no spaces), its ``sha256`` left out."""
+    body = {k: v for k, v in doc.items() if k != "sha256"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), default=recording.json_default,
+                      allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def read_run(path: Path, *, require_checksum: bool = False) -> dict:
+    """A run document; ConfigError naming ``path`` (one line) if it is unreadable or not one.
+
+    A document with a ``sha256`` must match it; one without is accepted (a run
+    file written by hand, or before checksums) unless ``require_checksum``.
+    """
     doc = read_json_object(path, "a run document")
+    if "sha256" in doc or require_checksum:
+        if doc.get("sha256") != run_checksum(doc):
+            what = "has no checksum" if "sha256" not in doc else "fails its checksum"
+            raise ConfigError(f"{str(path)!r} {what}: it was edited or damaged after it was written "
+                              "(aosat-mj batch --resume flies it again)")
     if not isinstance(doc.get("index"), int) or isinstance(doc.get("index"), bool):
         raise ConfigError(f"{str(path)!r} is not a run document: its index is {doc.get('index')!r}, "
                           "expected an integer")
@@ -120,16 +148,31 @@ def read_run(path: Path) -> dict:
 def finished_run(path: Path, spec) -> dict | None:
     """Run ``spec``'s document in ``path``, or None when it must be flown (again).
 
-    None when the file is missing or unreadable (``read_run``), or holds
-    another run (index, seed or command differ).
+    None when the file is missing, unreadable or fails (or lacks) its checksum
+    (``read_run``), holds another run (index, seed or command differ), or
+    records an I/O fault (``IO_FAULT_PREFIX``).
     """
+    return run_file_state(path, spec)[0]
+
+
+def run_file_state(path: Path, spec, *, redo_io_faults: bool = True) -> tuple[dict | None, str | None]:
+    """``(document, None)`` for a finished run; ``(None, why)`` when it must be flown (again).
+
+    ``why`` is None for a missing file, else one line naming ``path``. With
+    ``redo_io_faults=False`` a run that failed on an I/O fault counts as finished
+    (as the results table records it).
+    """
+    if not Path(path).exists():
+        return None, None
     try:
-        doc = read_run(path)
-    except ConfigError:
-        return None
+        doc = read_run(path, require_checksum=True)
+    except ConfigError as exc:
+        return None, str(exc)
     if doc["index"] != spec.index or doc.get("seed") != spec.seed or doc.get("command") != spec.command:
-        return None
-    return doc
+        return None, f"{str(path)!r} holds another run (index, seed or command differ)"
+    if redo_io_faults and doc["status"] == "failed" and str(doc.get("error") or "").startswith(IO_FAULT_PREFIX):
+        return None, f"{str(path)!r} records an I/O fault: {doc['error']}"
+    return doc, None
 
 
 def read_runs(out_dir: str | Path) -> list[dict]:

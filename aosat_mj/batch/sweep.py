@@ -112,6 +112,7 @@ import math
 import os
 import shlex
 import tomllib
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -120,6 +121,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from aosat_mj import config as _config
+from aosat_mj import limits
 from aosat_mj.batch.results import run_name
 from aosat_mj.config import Scenario, load_scenario, load_scenario_dict
 from aosat_mj.errors import ConfigError
@@ -156,6 +158,10 @@ def builtin_sweeps() -> list[str]:
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_int64(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and abs(value) <= limits.INT_ABS_MAX
 
 
 def _field_default(key: str, where: str) -> Any:
@@ -234,22 +240,24 @@ def _check_dist(d: Any, name: str, default: Any, component: bool = False) -> dic
         out["values"] = list(values)
         if "weights" in d:
             w = d["weights"]
-            ok = (isinstance(w, list) and len(w) == len(values) and all(map(_is_number, w))
-                  and all(x >= 0 and math.isfinite(x) for x in w) and sum(w) > 0)
+            ok = (isinstance(w, list) and len(w) == len(values) and all(map(limits.is_number, w))
+                  and all(x >= 0 for x in w) and 0 < sum(w) < math.inf)
             _require(ok, f"{name}.weights", w, f"{len(values)} numbers >= 0 with a sum > 0")
             out["weights"] = [float(x) for x in w]
         return out
     for p in sorted(required):
         v = d[p]
         if kind == "integers":
-            _require(isinstance(v, int) and not isinstance(v, bool), f"{name}.{p}", v, "an integer")
+            _require(_is_int64(v), f"{name}.{p}", v, "an integer (64-bit)")
         else:
-            _require(_is_number(v) and math.isfinite(v), f"{name}.{p}", v, "a finite number")
+            _require(limits.is_number(v), f"{name}.{p}", v, "a finite number")
         out[p] = v if kind == "integers" else float(v)
     if "sigma" in out:
         _require(out["sigma"] >= 0, f"{name}.sigma", d["sigma"], "a number >= 0")
     if "low" in out:
         _require(out["low"] <= out["high"], f"{name}.low", d["low"], f"a number <= high = {d['high']!r}")
+        _require(kind == "integers" or math.isfinite(out["high"] - out["low"]), f"{name}.high", d["high"],
+                 "a number within a finite range of low")
     return out
 
 
@@ -309,6 +317,19 @@ def _sample(spec: Mapping, default: Any, rng: np.random.Generator) -> Any:
             return [float(x) for x in _draw(spec, rng)]
         return [_draw(spec, rng) for _ in default]
     return _draw(spec, rng)
+
+
+def _sample_checked(key: str, spec: Mapping, default: Any, rng: np.random.Generator, run: int) -> Any:
+    """``_sample``, refusing a draw that is not a finite number (a lognormal with a large mean
+    overflows to inf), with the run and the key, before any run flies."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # scipy's truncnorm warns on extreme tails; the value is checked
+        value = _sample(spec, default, rng)
+    for x in value if isinstance(value, list) else [value]:
+        if isinstance(x, float) and not math.isfinite(x):
+            raise ConfigError(f"dispersions.{key}: run {run} drew {value!r}, which is not allowed: expected "
+                              "finite numbers (narrow the distribution)")
+    return value
 
 
 def toml_literal(value: Any) -> str:
@@ -422,6 +443,9 @@ def load_sweep(ref: str | os.PathLike | Mapping, quick: bool = False,
     for key, values in grid.items():
         _require(isinstance(values, list) and len(values) > 0, f"grid.{key}", values,
                  "a non-empty list of values")
+    n_runs = head["runs"] * math.prod(len(v) for v in grid.values())
+    _require(n_runs <= limits.MAX_SWEEP_RUNS, "sweep.runs", head["runs"],
+             f"at most {limits.MAX_SWEEP_RUNS} runs in all (runs x grid points), not {n_runs}: split the sweep")
     dispersions = {key: _check_dispersion(key, dispersions[key], defaults[key]) for key in sorted(dispersions)}
 
     scenario_ref = head["scenario"]
@@ -454,8 +478,7 @@ def _read_head(head: Any, default_name: str) -> dict:
     _require("scenario" in head and isinstance(head["scenario"], str), "sweep.scenario",
              head.get("scenario"), "a shipped scenario name or a .toml file")
     seed = head.get("seed", 0)
-    _require(isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0, "sweep.seed", seed,
-             "an integer >= 0")
+    _require(_is_int64(seed) and seed >= 0, "sweep.seed", seed, "an integer in [0, 2^63 - 1]")
     out = {"name": name, "description": description, "scenario": head["scenario"], "seed": seed}
     _check_runs_and_duration(out, head.get("runs", 1), head.get("duration_s"), "sweep")
     return out
@@ -463,8 +486,8 @@ def _read_head(head: Any, default_name: str) -> dict:
 
 def _check_runs_and_duration(head: dict, runs: Any, duration_s: Any, where: str) -> None:
     """Put checked ``runs`` and ``duration_s`` (None or a float) into ``head``; names ``where.runs``."""
-    _require(isinstance(runs, int) and not isinstance(runs, bool) and runs >= 1, f"{where}.runs", runs,
-             "an integer >= 1")
+    _require(isinstance(runs, int) and not isinstance(runs, bool) and 1 <= runs <= limits.MAX_SWEEP_RUNS,
+             f"{where}.runs", runs, f"an integer in [1, {limits.MAX_SWEEP_RUNS}] (split a larger sweep)")
     if duration_s is not None:
         _require(_is_number(duration_s) and duration_s > 0 and math.isfinite(duration_s),
                  f"{where}.duration_s", duration_s, "a time > 0 s")
@@ -517,23 +540,24 @@ def _expand(resolved: dict, defaults: dict, records_dir, rrd_dir) -> list[RunSpe
     grid_keys = sorted(grid)
     grid_literals = {k: [_literal(f"grid.{k}", v) for v in grid[k]] for k in grid_keys}
     points = list(itertools.product(*(range(len(grid[k])) for k in grid_keys)))
+    base = resolved["base_scenario"]
     specs = []
     for g, point in enumerate(points):
         for j in range(runs):
             i = g * runs + j
             s = run_seed(seed, i)
             rng = _dispersion_rng(seed, i)
-            inputs = {key: _sample(spec, defaults[key], rng) for key, spec in dispersions.items()}
+            inputs = {key: _sample_checked(key, spec, defaults[key], rng, i) for key, spec in dispersions.items()}
             overrides = [f"{k}={literals[k]}" for k in sorted(literals)]
             overrides += [f"{k}={grid_literals[k][p]}" for k, p in zip(grid_keys, point)]
-            overrides += [f"{k}={toml_literal(v)}" for k, v in inputs.items()]
+            overrides += [f"{k}={_literal(f'dispersions.{k} (run {i})', v)}" for k, v in inputs.items()]
             argv = ["aosat-mj", "run", scenario_ref, "--seed", str(s)]
             if duration_s is not None:
                 argv += ["--duration", repr(duration_s)]
             for o in overrides:
                 argv += ["--set", o]
             try:
-                scenario = load_scenario(scenario_ref, overrides, duration_s=duration_s, seed=s)
+                scenario = load_scenario(scenario_ref, overrides, duration_s=duration_s, seed=s, base=base)
             except ConfigError as exc:
                 raise ConfigError(f"run {i} (seed {s}) is not a valid scenario: {exc}") from None
             specs.append(RunSpec(

@@ -46,11 +46,13 @@ batch runner writes them) and prints, and writes to ``report.md`` and
   ``report_<metric>_vs_<input>.png`` when the batch disperses exactly one input
   (a vector input is plotted by its norm).
 
-If ``results.parquet`` is missing but ``DIR/runs/run_*.json`` exist (a batch
-interrupted before it wrote its table), the table is rebuilt in memory from
-those files (by ``aosat_mj.batch.results``, as the batch builds it) and the
-report says so; ``results.parquet`` itself is the batch runner's and is never
-written here.
+The run files ``DIR/runs/run_*.json`` are the truth: when they exist the table
+is always rebuilt in memory from them (by ``aosat_mj.batch.results``, as the
+batch builds it), and the report says so, and says when ``results.parquet``
+is missing or stale (a batch killed between two refreshes of it);
+``results.parquet`` is read only where there are no run files. It is the
+batch runner's and is never written here. A run file that fails its checksum
+(edited or damaged) is an error naming it, as an unreadable one is.
 
 - **Payload envelope**, when the batch's grid axes are ``regolith.mass_kg``,
   ``spin.spin_rate_rpm`` and ``regolith.friction`` (the shipped

@@ -47,12 +47,30 @@ def is_numeric_column(values: list) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present)
 
 
+def _table_note(table_path: Path, n_files: int) -> str:
+    """What ``results.parquet`` is beside ``n_files`` run files, for ``Batch.source``."""
+    if not table_path.exists():
+        return "results.parquet is missing, rebuilt in memory"
+    try:
+        import pyarrow.parquet as pq
+
+        n_rows = pq.ParquetFile(table_path).metadata.num_rows
+    except Exception:  # ArrowInvalid, OSError, ...: unreadable, and not needed
+        return "results.parquet is unreadable, rebuilt in memory"
+    if n_rows != n_files:
+        return f"results.parquet is stale ({n_rows} rows), rebuilt in memory"
+    return "rebuilt in memory"
+
+
 def load_batch(directory: str | Path) -> Batch:
     """Read a batch folder; ConfigError (one line, naming the path) if it is not one.
 
-    The table is ``results.parquet``, or, when the batch stopped before writing
-    it, rebuilt in memory from ``runs/run_*.json`` by the batch's own
-    ``results_table``; a run file that cannot be read is an error naming it.
+    The run files are the truth: whenever ``runs/run_*.json`` exist, the table is
+    rebuilt in memory from them by the batch's own ``results_table``, and
+    ``results.parquet`` (a copy the batch refreshes every few runs, stale after a
+    kill) is only compared with them, its row count said in ``source`` when it
+    differs. ``results.parquet`` is read only where there are no run files. A
+    run file that cannot be read, or fails its checksum, is an error naming it.
     """
     path = Path(directory)
     if not path.is_dir():
@@ -64,13 +82,12 @@ def load_batch(directory: str | Path) -> Batch:
         meta = results.read_json_object(meta_path, "a batch description")
         table_path = path / "results.parquet"
         run_files = sorted((path / "runs").glob("run_*.json")) if (path / "runs").is_dir() else []
-        if table_path.exists():
+        if run_files:
+            columns = results.table_columns(results.results_table(results.read_runs(path)))
+            source = f"runs/run_*.json ({len(run_files)} files; {_table_note(table_path, len(run_files))})"
+        elif table_path.exists():
             columns = results.read_results(table_path)
             source = "results.parquet"
-        elif run_files:
-            columns = results.table_columns(results.results_table(results.read_runs(path)))
-            source = (f"runs/run_*.json ({len(run_files)} files; results.parquet is missing, "
-                      "rebuilt in memory)")
         else:
             raise ConfigError(f"{str(path)!r} has no results.parquet and no runs/run_*.json "
                               "(has the batch run yet?)")

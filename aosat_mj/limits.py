@@ -1,0 +1,121 @@
+"""The bounds of the validation layer: what a scenario, a sweep and the command line may ask for.
+
+Every number a user gives is checked once, on load (``aosat_mj.config``,
+``aosat_mj.batch.sweep``, ``aosat_mj.cli``), against a physical range where
+physics gives one and against the bounds below where only the machine does:
+a step count that fits, records that fit in memory, a seed numpy and the
+results table take. Each bound says why it is where it is.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aosat_mj.errors import ConfigError
+
+# Integers: a seed is stored as an int64 in the results table; numpy's SeedSequence
+# takes any integer >= 0.
+SEED_MAX = 2**63 - 1
+# Any other integer in a TOML or JSON file: TOML's own range (64-bit signed).
+INT_ABS_MAX = 2**63 - 1
+
+# [-] physics steps in one control period. 1e5 is a 1 MHz physics rate under a 10 Hz
+# control loop, 1e4 times finer than the converged 10 ms step; beyond it MuJoCo's step
+# count (a C int, 2^31) comes within reach of the adaptive step's 100x guard.
+MAX_STEPS_PER_CONTROL = 100_000
+# [-] relative slack for "an integer multiple": 0.1 s in 33321.6 s is 333216.00000000006
+# periods in floating point; a time off the grid by a whole microsecond in 1e6 s is not.
+GRID_RTOL = 1e-9
+
+# [B] records a run may hold in memory: the step and derived fields of every record
+# (aosat_mj.records) and the particle samples. 2 GiB: a 1e6 s run at 10 Hz (about
+# 8 GB) would not fit most laptops, a six-orbit tumble (0.2 GB) does.
+MAX_RECORD_BYTES = 2 * 2**30
+
+# [-] runs in one sweep (runs x grid points): each run's scenario is built and checked
+# before the first flies, at about 2 ms a run; 1e5 runs validate in a few minutes.
+MAX_SWEEP_RUNS = 100_000
+
+# [rpm] per axis, for initial.omega_body_rpm: far above anything a CubeSat survives
+# (the paper's tumble is 35 rpm), low enough that the adaptive step count stays finite.
+MAX_BODY_RATE_RPM = 1e5
+# [deg] an angle given as a value to be read modulo 360: more than one turn either way
+# is a typo, and 1e300 deg modulo 360 means nothing in floating point.
+MAX_ANGLE_DEG = 360.0
+# [km] perigee altitude above the equatorial radius: below about 100 km (the Karman
+# line) the orbit decays within a revolution and the drag model is not valid.
+MIN_PERIGEE_ALTITUDE_KM = 100.0
+# [km] semi-major axis altitude: the Earth's Hill sphere in the Sun's field is 1.5e6 km;
+# beyond it the orbit is not the two-body Kepler orbit flown here.
+MAX_ALTITUDE_KM = 1.5e6
+# [-] regolith friction coefficient: dry rock on rock is 0.3-0.9; no dry granular
+# contact exceeds 2 (MuJoCo's sliding friction has no upper limit of its own).
+MAX_FRICTION = 2.0
+# [kg/m^3] the densest solid (osmium, 22,590 kg/m^3): grains are never denser.
+MAX_GRAIN_DENSITY_KG_M3 = 22_600.0
+# [kg] regolith mass: the shipped chamber (90 x 90 x 200 mm, 1.62 L) full of solid
+# iron-nickel (7,900 kg/m^3, the densest meteorite) holds 12.8 kg.
+MAX_REGOLITH_MASS_KG = 12.8
+# [-] lattice cells the loose bed's packing enumerates (aosat_mj.model): about 100 B each,
+# so 2e6 cells take 0.2 GB; a 0.46 mm particle in the shipped chamber reaches it.
+MAX_LATTICE_CELLS = 2_000_000
+# [-] MuJoCo solver iterations: 1e4 is 100 times the default and a run of days.
+MAX_SOLVER_ITERATIONS = 10_000
+# [-] recording.decimation: a record kept every 2^31 control steps is already one in 7 years.
+MAX_DECIMATION = 2**31
+# [rad/s] physics.adaptive_reference_rate_rad_s: the rotation per step is this rate times
+# the timestep; below 1e-6 rad/s (a turn in 70 days) or above 1e4 rad/s (1e5 rpm) it
+# only asks for a step count the guard then cuts.
+ADAPTIVE_RATE_RANGE_RAD_S = (1e-6, 1e4)
+
+
+def is_number(value) -> bool:
+    """An int or float that is finite (a bool is not a number; an int too large for a float is not finite)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def field_bytes(fields) -> tuple[int, int]:
+    """Bytes per record of ``fields`` (a records schema dict): (fixed, per particle)."""
+    fixed = per_particle = 0
+    for f in fields.values():
+        size = np.dtype(f.dtype).itemsize * math.prod(n for n in f.shape if n is not None)
+        if None in f.shape:
+            per_particle += size
+        else:
+            fixed += size
+    return fixed, per_particle
+
+
+def record_bytes(n_records: int, n_particles: int) -> int:
+    """Memory the records of a run hold [B]: step and derived fields, and the particle samples."""
+    from aosat_mj import records
+
+    step, _ = field_bytes(records.STEP_FIELDS)
+    derived, _ = field_bytes(records.DERIVED_FIELDS)
+    _, per_particle = field_bytes(records.PARTICLE_FIELDS)
+    stride = max(records.PARTICLE_STRIDE_MIN, math.ceil(n_records / records.PARTICLE_SAMPLES_MAX))
+    sample_rows = n_records // stride + 2 if n_particles else 0
+    return n_records * (step + derived) + sample_rows * n_particles * per_particle
+
+
+def grid_steps(name: str, value: float, period_s: float, period_name: str, minimum: int = 1) -> int:
+    """``value / period_s`` when it is an integer >= ``minimum`` (to GRID_RTOL), else a ConfigError
+    naming ``name`` with the nearest allowed values."""
+    ratio = value / period_s
+    n = round(ratio) if math.isfinite(ratio) else None
+    if n is not None and n >= minimum and abs(ratio - n) <= GRID_RTOL * max(ratio, 1.0):
+        return n
+    if n is None:
+        nearest = "a smaller value"
+    else:
+        lo, hi = max(math.floor(ratio), minimum), max(math.ceil(ratio), minimum)
+        nearest = " or ".join(dict.fromkeys(f"{k * period_s:.12g}" for k in (lo, hi)))
+    raise ConfigError(f"{name} = {value!r} is not allowed: expected a multiple of {period_name} = "
+                      f"{period_s:g} s (the control grid), e.g. {nearest}")
