@@ -64,20 +64,6 @@ def _angles(name: str, values, limit: float = limits.MAX_ANGLE_DEG) -> None:
              f"angles in [-{limit:g}, {limit:g}] deg")
 
 
-def _check_steps_per_period(name: str, period_s: float, step_name: str, step_s: float,
-                            default_step_s: float) -> int:
-    """The physics steps in a control period: an integer in [1, MAX_STEPS_PER_CONTROL], or a ConfigError.
-
-    Too many steps names the step when it is not its default (1e-300 s), else the period (1e9 s).
-    """
-    cap = limits.MAX_STEPS_PER_CONTROL
-    ratio = period_s / step_s
-    n = round(ratio) if ratio <= 2 * cap else None  # ratio may be inf: round() would overflow
-    if (n is None or n > cap) and step_s != default_step_s:
-        _require(False, step_name, step_s, f"a step >= {name} / {cap} = {period_s / cap:g} s")
-    _require(n is not None and 1 <= n <= cap and abs(ratio - n) < limits.GRID_RTOL * ratio, name, period_s,
-             f"an integer multiple of {step_name} = {step_s:g} s, 1 to {cap} of them")
-    return n
 
 
 @dataclass(frozen=True)
@@ -125,22 +111,8 @@ class OrbitSection:
         _within("orbit.inclination_deg", self.inclination_deg, 0.0, 180.0, "deg")
         for name in ("raan_deg", "arg_perigee_deg", "arg_latitude_deg"):
             _angles(f"orbit.{name}", (getattr(self, name),))
-        self.epoch_year()
+        limits.epoch_year(self.epoch_utc)
 
-    def epoch_year(self, after_s: float = 0.0) -> float:
-        """Decimal year of the epoch plus ``after_s`` [s]; a ConfigError naming orbit.epoch_utc
-        unless it is an ISO 8601 time within the field model's years (IGRF-14: 2025-2030)."""
-        from aosat_mj.environment import SECONDS_PER_DAY, decimal_year_from_jd, julian_date_from_iso
-
-        lo, hi = constants.IGRF14_EPOCH_YEAR, constants.IGRF14_VALID_UNTIL_YEAR
-        try:
-            year = float(decimal_year_from_jd(julian_date_from_iso(self.epoch_utc) + after_s / SECONDS_PER_DAY))
-        except (ValueError, OverflowError):
-            year = None
-        _require(year is not None and lo <= year <= hi, "orbit.epoch_utc", self.epoch_utc,
-                 f"an ISO 8601 UTC time such as '2027-01-01T12:00:00Z', the run within {lo:g}-{hi:g} "
-                 "(IGRF-14, the field model)" + (f"; the run would end in {year:.2f}" if after_s and year else ""))
-        return year
 
 
 @dataclass(frozen=True)
@@ -169,7 +141,7 @@ class PhysicsSection:
         _positive("physics.max_momentum_drift", self.max_momentum_drift, "(a fraction)")
         _positive("physics.max_rotation_per_step_rad", self.max_rotation_per_step_rad, "rad")
         _positive("physics.control_period_s", self.control_period_s, "s")
-        _check_steps_per_period("physics.control_period_s", self.control_period_s, "physics.timestep_s",
+        limits.steps_per_period("physics.control_period_s", self.control_period_s, "physics.timestep_s",
                                 self.timestep_s, PhysicsSection.timestep_s)
         _within("physics.adaptive_reference_rate_rad_s", self.adaptive_reference_rate_rad_s,
                 *limits.ADAPTIVE_RATE_RANGE_RAD_S, "rad/s")
@@ -306,7 +278,11 @@ class DisturbancesSection:
     residual_dipole_am2: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [A m^2] body axes
 
     def __post_init__(self):
-        _require(self.drag_cd >= 0, "disturbances.drag_cd", self.drag_cd, "a coefficient >= 0")
+        # Free-molecular flow: 2.2 diffuse, at most 4 for a plate that reflects straight back.
+        _within("disturbances.drag_cd", self.drag_cd, 0.0, 10.0, "(free-molecular flow: 2-4)")
+        # A CubeSat's residual dipole is 1e-3 to 0.1 A m^2; 10 is fifty times its own coils.
+        _require(all(abs(m) <= 10.0 for m in self.residual_dipole_am2), "disturbances.residual_dipole_am2",
+                 list(self.residual_dipole_am2), "dipoles in [-10, 10] A m^2 per axis")
         for name in ("srp_specular", "srp_diffuse"):
             v = getattr(self, name)
             _require(0 <= v <= 1, f"disturbances.{name}", v, "a coefficient in [0, 1]")
@@ -338,8 +314,8 @@ class FlightSection:
     wheel_max_speed_rpm: float = constants.WHEEL_MAX_SPEED_RPM  # [rpm] the wheel fail-safes' top speed
 
     def __post_init__(self):
-        _require(self.altitude_km > 100 and math.isfinite(self.altitude_km), "flight.altitude_km",
-                 self.altitude_km, "an altitude > 100 km")
+        _require(limits.MIN_PERIGEE_ALTITUDE_KM < self.altitude_km <= limits.MAX_ALTITUDE_KM, "flight.altitude_km",
+                 self.altitude_km, f"an altitude in (100, {limits.MAX_ALTITUDE_KM:g}] km")
         # The B-dot gain takes the inclination plus the dipole's tilt, at most 180 deg.
         tilt_deg = math.degrees(constants.GEOMAGNETIC_DIPOLE_TILT_2025_RAD)
         _require(0 <= self.inclination_deg <= 180 - tilt_deg, "flight.inclination_deg",
@@ -429,7 +405,7 @@ class Scenario:
     events: tuple[Event, ...] = ()
 
     def __post_init__(self):
-        self._check_run_size()
+        limits.check_run_size(self)
         releases = [e for e in self.events if e.action == "release"]
         if releases and (self.regolith.state != "stowed" or len(releases) > 1):
             raise ConfigError(f"events: a release at t_s = {releases[-1].t_s} is not allowed: expected "
@@ -462,28 +438,6 @@ class Scenario:
             build_flight_software(self)
         except ValueError as exc:
             raise ConfigError(" ".join(str(exc).split())) from None
-
-    def _check_run_size(self) -> None:
-        """The duration and the events on the control grid, the wheel within its limit, the records
-        within ``limits.MAX_RECORD_BYTES`` (module docstring)."""
-        period, duration = self.physics.control_period_s, self.scenario.duration_s
-        n_steps = limits.grid_steps("scenario.duration_s", duration, period, "physics.control_period_s")
-        for e in self.events:
-            limits.grid_steps("events.t_s", e.t_s, period, "physics.control_period_s", minimum=0)
-        w_max = self.reaction_wheel.max_speed_rpm
-        _require(abs(self.initial.wheel_speed_rpm) <= w_max, "initial.wheel_speed_rpm", self.initial.wheel_speed_rpm,
-                 f"a speed within reaction_wheel.max_speed_rpm = {w_max:g} rpm either way")
-        n_records = (n_steps + self.recording.decimation - 1) // self.recording.decimation + 1
-        loose = self.regolith.state == "loose" or any(e.action == "release" for e in self.events)
-        size = limits.record_bytes(n_records, self.regolith.count if loose else 0)
-        if size > limits.MAX_RECORD_BYTES:
-            raise ConfigError(
-                f"scenario.duration_s = {duration!r} is not allowed with recording.decimation = "
-                f"{self.recording.decimation}: its {n_records} records would take {size / 2**30:.3g} GiB, over "
-                f"the {limits.MAX_RECORD_BYTES / 2**30:g} GiB cap; expected a duration <= "
-                f"{duration * limits.MAX_RECORD_BYTES / size:.6g} s, or a larger recording.decimation (>= "
-                f"{math.ceil(self.recording.decimation * size / limits.MAX_RECORD_BYTES)})")
-        self.orbit.epoch_year(after_s=duration)
 
     def to_dict(self) -> dict:
         """Plain nested dict (TOML/JSON-able), the inverse of ``scenario_from_dict``."""
@@ -524,7 +478,7 @@ def _coerce(path: str, value: Any, default: Any) -> Any:
         _require(isinstance(value, str), path, value, "a string")
         return value
     if isinstance(default, tuple):
-        ok = (isinstance(value, (list, tuple)) and len(value) == len(default) and all(map(limits.is_number, value)))
+        ok = isinstance(value, (list, tuple)) and len(value) == len(default) and all(map(limits.is_number, value))
         _require(ok, path, value, f"a list of {len(default)} finite numbers")
         return tuple(float(x) for x in value)
     raise TypeError(f"unsupported field type at {path}")

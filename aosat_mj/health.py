@@ -14,10 +14,22 @@ from aosat_mj.model import AosatModel
 # default contact settings); past 10 % of its radius outside the inner volume a
 # particle is taken to have left the chamber.
 CONTAINMENT_TOLERANCE = 0.1
-# [s] how often the momentum and energy books are checked in flight (and at the end)
+# [s] how often the momentum and energy books are checked in flight (and at the end):
+# a check costs a few 3x3 products, so every 100 control steps is free; a blow-up
+# is caught within 10 s of flight.
 BOOKS_CHECK_PERIOD_S = 10.0
-# [-] largest energy a loose bed may seem to create, over the largest kinetic energy
+# [-] largest energy a loose bed may seem to create, over the largest kinetic energy:
+# the books' own error (the work priced per control period) reached 2.4e-3 in the
+# spin-loose cycle and 3.6e-4 in payload-envelope points; 0.05 is 20 times that.
 MAX_ENERGY_GAIN_REL = 0.05
+# The defaults of physics.max_momentum_drift (1e-2) and physics.max_rotation_per_step_rad
+# (0.5 rad), by measurement (README, "Reliability"): the drift of normal runs is below
+# 1e-6 torque-free or spinning, up to 7.2e-4 over a whole 35 rpm de-tumble (the coils'
+# impulse is estimated at each hold's starting rate while the body nutates) and 1e-4
+# for loose beds spinning at up to 4 rpm, so 1e-2 is 14 times the worst. RK4's drift on a
+# torque-free 35 rpm tumble grows as the fifth power of the rotation per step: 1.2e-7 in
+# 200 s at the converged 0.065 rad, 3e-4 at 0.32 rad, 9.5e-3 at 0.64 rad; at 0.5 rad
+# a run reaches the drift limit within minutes, so it is stopped at once instead.
 
 
 def check_stable(data: mujoco.MjData, t_s: float, warnings: list[str]) -> None:

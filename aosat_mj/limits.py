@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from aosat_mj.errors import ConfigError
+from aosat_mj import constants
+from aosat_mj.errors import ConfigError, require
 
 # Integers: a seed is stored as an int64 in the results table; numpy's SeedSequence
 # takes any integer >= 0.
@@ -119,3 +120,58 @@ def grid_steps(name: str, value: float, period_s: float, period_name: str, minim
         nearest = " or ".join(dict.fromkeys(f"{k * period_s:.12g}" for k in (lo, hi)))
     raise ConfigError(f"{name} = {value!r} is not allowed: expected a multiple of {period_name} = "
                       f"{period_s:g} s (the control grid), e.g. {nearest}")
+
+
+def steps_per_period(name: str, period_s: float, step_name: str, step_s: float, default_step_s: float) -> int:
+    """The physics steps in a control period: an integer in [1, MAX_STEPS_PER_CONTROL], or a ConfigError.
+
+    Too many steps names the step when it is not its default (1e-300 s), else the period (1e9 s).
+    """
+    cap = MAX_STEPS_PER_CONTROL
+    ratio = period_s / step_s
+    n = round(ratio) if ratio <= 2 * cap else None  # ratio may be inf: round() would overflow
+    if (n is None or n > cap) and step_s != default_step_s:
+        require(False, step_name, step_s, f"a step >= {name} / {cap} = {period_s / cap:g} s")
+    require(n is not None and 1 <= n <= cap and abs(ratio - n) < GRID_RTOL * ratio, name, period_s,
+            f"an integer multiple of {step_name} = {step_s:g} s, 1 to {cap} of them")
+    return n
+
+
+def epoch_year(epoch_utc: str, after_s: float = 0.0) -> float:
+    """Decimal year of the epoch plus ``after_s`` [s]; a ConfigError naming orbit.epoch_utc
+    unless it is an ISO 8601 time within the field model's years (IGRF-14: 2025-2030)."""
+    from aosat_mj.environment import SECONDS_PER_DAY, decimal_year_from_jd, julian_date_from_iso
+
+    lo, hi = constants.IGRF14_EPOCH_YEAR, constants.IGRF14_VALID_UNTIL_YEAR
+    try:
+        year = float(decimal_year_from_jd(julian_date_from_iso(epoch_utc) + after_s / SECONDS_PER_DAY))
+    except (ValueError, OverflowError):
+        year = None
+    require(year is not None and lo <= year <= hi, "orbit.epoch_utc", epoch_utc,
+            f"an ISO 8601 UTC time such as '2027-01-01T12:00:00Z', the run within {lo:g}-{hi:g} "
+            "(IGRF-14, the field model)" + (f"; the run would end in {year:.2f}" if after_s and year else ""))
+    return year
+
+
+def check_run_size(scenario) -> None:
+    """A scenario's duration and events on the control grid, the wheel within its limit, the records
+    within ``MAX_RECORD_BYTES`` (``aosat_mj.config``'s docstring)."""
+    period, duration = scenario.physics.control_period_s, scenario.scenario.duration_s
+    n_steps = grid_steps("scenario.duration_s", duration, period, "physics.control_period_s")
+    for e in scenario.events:
+        grid_steps("events.t_s", e.t_s, period, "physics.control_period_s", minimum=0)
+    w_max = scenario.reaction_wheel.max_speed_rpm
+    wheel = scenario.initial.wheel_speed_rpm
+    require(abs(wheel) <= w_max, "initial.wheel_speed_rpm", wheel,
+            f"a speed within reaction_wheel.max_speed_rpm = {w_max:g} rpm either way")
+    n_records = (n_steps + scenario.recording.decimation - 1) // scenario.recording.decimation + 1
+    loose = scenario.regolith.state == "loose" or any(e.action == "release" for e in scenario.events)
+    size = record_bytes(n_records, scenario.regolith.count if loose else 0)
+    if size > MAX_RECORD_BYTES:
+        raise ConfigError(
+            f"scenario.duration_s = {duration!r} is not allowed with recording.decimation = "
+            f"{scenario.recording.decimation}: its {n_records} records would take {size / 2**30:.3g} GiB, over "
+            f"the {MAX_RECORD_BYTES / 2**30:g} GiB cap; expected a duration <= "
+            f"{duration * MAX_RECORD_BYTES / size:.6g} s, or a larger recording.decimation (>= "
+            f"{math.ceil(scenario.recording.decimation * size / MAX_RECORD_BYTES)})")
+    epoch_year(scenario.orbit.epoch_utc, after_s=duration)

@@ -91,8 +91,9 @@ class LooseRegolith:
     def __post_init__(self) -> None:
         _require(isinstance(self.count, int) and 1 <= self.count <= MAX_PARTICLES, "regolith.count",
                  self.count, f"an integer in [1, {MAX_PARTICLES}] (beyond it a run costs hours, README)")
-        _require(self.radius_m is None or self.radius_m > 0, "regolith.radius_m", self.radius_m,
-                 "a radius > 0 m, or none to derive it from the grain density")
+        _require(self.radius_m is None or 1e-6 <= self.radius_m <= 0.1, "regolith.radius_m", self.radius_m,
+                 "a radius in [1e-6, 0.1] m (dust to the chamber's 90 mm width), or none to derive it "
+                 "from the grain density")
         _require(0 <= self.radius_spread < 1, "regolith.radius_spread", self.radius_spread,
                  "a fraction in [0, 1)")
         _require(0 < self.grain_density_kg_m3 <= limits.MAX_GRAIN_DENSITY_KG_M3, "regolith.grain_density_kg_m3",
@@ -220,7 +221,8 @@ def _chamber_of(model_path: str | None) -> Chamber:
 
 def _lattice_cells(extent_m: np.ndarray, r_max_m: float) -> float:
     """Cells of the packing lattice for a largest radius ``r_max_m`` (a float: it may exceed int64)."""
-    return float(np.prod(np.floor(extent_m / (2 * r_max_m * (1 + _LATTICE_CLEARANCE)))))
+    # Python floats: a product beyond 1e308 is inf, quietly (numpy would warn).
+    return math.prod(math.floor(float(e) / (2 * r_max_m * (1 + _LATTICE_CLEARANCE))) * 1.0 for e in extent_m)
 
 
 def check_bed_fits(bed: LooseRegolith, model_path: str | Path | None = None) -> None:

@@ -24,6 +24,7 @@ import json
 import os
 import signal
 import tempfile
+import threading
 from pathlib import Path
 from typing import Mapping
 
@@ -81,18 +82,34 @@ def _umask() -> int:
 def signals_deferred():
     """Hold SIGINT and SIGTERM until the block ends, so that a few renames happen together.
 
-    Only where ``signal.pthread_sigmask`` exists (POSIX); a signal that arrives in
-    the block is delivered, and Ctrl-C raises, as soon as it ends.
+    A signal that arrives in the block is handed to the handler it would have
+    met (Ctrl-C raises KeyboardInterrupt, SIGTERM's default ends the process) as
+    soon as the block ends. Python runs signal handlers in the main thread only,
+    so in any other thread there is nothing to hold. (A thread signal mask
+    would not do: the kernel hands a process signal to any thread that does not
+    block it, pyarrow's and rerun's included, and Python raises it in the main
+    thread all the same.)
     """
-    held = {signal.SIGINT, signal.SIGTERM}
-    if not hasattr(signal, "pthread_sigmask"):
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    before = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    caught: list[int] = []
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(signum)
+        if handler is not None:  # None: installed outside Python, left alone
+            previous[signum] = signal.signal(signum, lambda n, frame: caught.append(n))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        for signum in dict.fromkeys(caught):
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
 
 
 class StagedFiles:
@@ -129,20 +146,37 @@ class StagedFiles:
         return tmp
 
     def commit(self, remove_first: tuple[Path, ...] = ()) -> None:
-        """Unlink ``remove_first`` (a manifest that is about to be wrong), then rename all into place."""
+        """Remove ``remove_first`` (a manifest about to be wrong), then rename every file into place.
+
+        If the first rename fails, ``remove_first`` is put back: every target is
+        as it was. A later failure leaves it removed, since files have changed.
+        """
         with signals_deferred():
-            for path in remove_first:
-                try:
-                    Path(path).unlink(missing_ok=True)
-                except OSError as exc:
-                    raise OutputError(path, exc) from None
-            while self.staged:
-                tmp, path = self.staged[0]
-                try:
-                    os.replace(tmp, path)
-                except OSError as exc:
-                    raise OutputError(path, exc) from None
-                self.staged.pop(0)
+            aside = []
+            for path in map(Path, remove_first):
+                if path.exists():
+                    moved = path.with_name(f".{path.name}.{os.getpid()}.old.part")
+                    try:
+                        os.replace(path, moved)
+                    except OSError as exc:
+                        raise OutputError(path, exc) from None
+                    aside.append((moved, path))
+            renamed = 0
+            try:
+                while self.staged:
+                    tmp, path = self.staged[0]
+                    try:
+                        os.replace(tmp, path)
+                    except OSError as exc:
+                        raise OutputError(path, exc) from None
+                    self.staged.pop(0)
+                    renamed += 1
+            finally:
+                for moved, path in aside:
+                    if renamed:
+                        moved.unlink(missing_ok=True)
+                    else:
+                        os.replace(moved, path)
 
     def discard(self) -> None:
         """Remove the temporaries not yet renamed into place."""

@@ -230,8 +230,9 @@ class SunSensorParams:
     perfect: bool = False
 
     def __post_init__(self):
-        _require(self.noise_sigma_rad >= 0.0 and math.isfinite(self.noise_sigma_rad),
-                 "sun_sensor.noise_sigma_rad", self.noise_sigma_rad, "an angle >= 0 rad (finite)")
+        # At most pi: with a 1 sigma of half a turn the reading is already anywhere on the sky.
+        _require(0.0 <= self.noise_sigma_rad <= math.pi, "sun_sensor.noise_sigma_rad", self.noise_sigma_rad,
+                 "an angle in [0, pi] rad")
         _require(isinstance(self.perfect, bool), "sun_sensor.perfect", self.perfect,
                  "true or false")
 

@@ -100,7 +100,7 @@ class _Step:
 
     __slots__ = ("k", "t", "row", "rot_bi", "rot_ib", "com_body", "omega_body", "wheel_speed", "q_bi",
                  "b_eci", "b_body", "sun_body", "eclipse", "r_eci", "mass", "omega_world", "rotor_angle",
-                 "dipole", "tau_mtq", "motor", "friction", "torques", "tau_couple")
+                 "dipole", "tau_mtq", "motor", "friction", "torques", "tau_couple", "rate")
 
 
 class Simulator:
@@ -254,6 +254,7 @@ class Simulator:
                             particles.add(i_rec, *rec_schema.particles_body_state(
                                 self.model, self.data, self.aosat.bus_body_id, self.aosat.particle_body_ids))
                         i_rec += 1
+                    self._check_health(k, last)  # after the record: a stopped run keeps the bad state
                     if last:
                         break
                     self._impulse_eci_nms += tau_ext_world * self.control_period_s
@@ -320,8 +321,6 @@ class Simulator:
         Returns the external torque on the system held over the period (world axes) [N m].
         """
         s = self._begin_step(k, i_rec)
-        if k % self._books_every == 0 or not apply:
-            self._check_books(s)
         readings = self._sense(s)
         cmd = self.flight(readings)
         self._actuate(s, cmd, readings.b_body_t)
@@ -335,6 +334,15 @@ class Simulator:
             self.loose_ledger.hold(self.data, s.mass, s.motor + s.friction, s.rotor_angle, s.wheel_speed,
                                    tau_ext_world, s.omega_world)
         return tau_ext_world
+
+    def _check_health(self, k: int, last: bool) -> None:
+        """The step's rotation against its limit; the books every 10 s of flight and at the end."""
+        s = self._step
+        if not last:
+            check_step_rotation(s.t, s.rate, self.control_period_s / self._nstep_next,
+                                self.scenario.physics.max_rotation_per_step_rad)
+        if k % self._books_every == 0 or last:
+            self._check_books(s)
 
     def _check_books(self, s: _Step) -> None:
         """The momentum (and a loose bed's energy) against what the external torques explain."""
@@ -439,11 +447,9 @@ class Simulator:
     def _apply(self, s: _Step) -> None:
         """Hold the commands over the control period: coils, motor, bearing friction, step size."""
         d, a = self.data, self.aosat
-        rate = self._rotation_rate(s.omega_body, s.wheel_speed)
+        s.rate = self._rotation_rate(s.omega_body, s.wheel_speed)
         if self._adaptive:
-            self._nstep_next = self._adaptive_steps(rate)
-        check_step_rotation(s.t, rate, self.control_period_s / self._nstep_next,
-                            self.scenario.physics.max_rotation_per_step_rad)
+            self._nstep_next = self._adaptive_steps(s.rate)
         if s.dipole is not _ZERO3 or self._coils_on:  # a zero dipole held: nothing to set
             self.coils.set(s.dipole, s.b_eci)
             self._coils_on = s.dipole is not _ZERO3

@@ -24,6 +24,9 @@ SPIN_PROFILES = ("step", "ramp")
 # reference is the target at once (1e-6 rad/s: 1e-5 of 1 rpm, 1/100 of the
 # gyro's 1e-4 rad/s noise; a ramp from it would take 1/(ratio omega_s) = 23 days).
 _RAMP_MIN_RATE_RAD_S = 1e-6  # [rad/s]
+# [rpm] the slowest spin target: a turn in 17 hours, 1e-4 rad/s, at the gyro's noise; a slower
+# one is no centrifuge, and its period (the wobble's window) outgrows any run.
+_MIN_SPIN_RATE_RPM = 1e-3
 
 
 @dataclass(frozen=True)
@@ -125,9 +128,10 @@ class SpinGains(_RateGains):
         check_positive(self._section, "max_spin_rate_rpm", self.max_spin_rate_rpm,
                         "a rate > 0 rpm")
         s = self.spin_rate_rpm
-        if not (is_real(s) and 0.0 <= s <= self.max_spin_rate_rpm):
+        if not (is_real(s) and (s == 0.0 or _MIN_SPIN_RATE_RPM <= s <= self.max_spin_rate_rpm)):
             reject(self._section, "spin_rate_rpm", s,
-                    f"a target in [0, {self.max_spin_rate_rpm!r}] rpm (spin.max_spin_rate_rpm: "
+                    f"0 or a target in [{_MIN_SPIN_RATE_RPM:g}, {self.max_spin_rate_rpm!r}] rpm "
+                    "(spin.max_spin_rate_rpm: "
                     "the wheel's 0.015 N m s over J_xx 0.035 kg m^2 holds 4.09 rpm)")
         store_floats(self, ("spin_rate_rpm", "max_spin_rate_rpm"))
 

@@ -56,7 +56,7 @@ ORBIT_S = 5553.6  # [s] two-body period at 400 km
 
 
 def bench_tumble(orbits: float) -> dict:
-    scenario = load_scenario("tumble", duration_s=orbits * ORBIT_S)
+    scenario = load_scenario("tumble", duration_s=round(orbits * ORBIT_S, 1))  # on the 0.1 s control grid
     sim = Simulator(scenario)
     t0 = time.perf_counter()
     result = sim.run()

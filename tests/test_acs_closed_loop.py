@@ -72,7 +72,7 @@ def test_detumble_from_a_moderate_rate_converges():
     for law, orbits in (("pd", 1.0), ("bdot_gyro", 2.0)):
         scenario = load_scenario("detumble", [f"controller.detumble_law={law}",
                                               "initial.omega_body_rpm=[3,3,3]"],
-                                 duration_s=(orbits + 0.2) * ORBIT_S)
+                                 duration_s=round((orbits + 0.2) * ORBIT_S, 1))  # on the 0.1 s grid
         s = Simulator(scenario).run().summary
         assert s["detumble_time_orbits"] is not None and s["detumble_time_orbits"] < orbits, law
         assert s["mode_transitions"][0]["to"] == "nominal", law

@@ -198,7 +198,8 @@ def test_override_values_round_trip_bit_for_bit(value):
 
 
 def test_a_diverging_run_is_recorded_and_the_others_finish(tmp_path, capsys):
-    # Fixed 0.1 s RK4 steps: fine at 35 rpm (1.1 rad per step), unstable at 3000 rpm.
+    # Fixed 0.1 s RK4 steps: followed at 20 rpm (0.36 rad per step), not at 3000 rpm
+    # (38 rad per step), which the rotation-per-step limit stops at once.
     sweep = write_sweep(tmp_path / "diverge.toml", """
 [sweep]
 scenario = "tumble"
@@ -209,7 +210,7 @@ duration_s = 2.0
 "physics.adaptive_step" = false
 "physics.timestep_s" = 0.1
 [grid]
-"initial.omega_body_rpm" = [[35.0, 35.0, 35.0], [3000.0, 2000.0, 1000.0]]
+"initial.omega_body_rpm" = [[20.0, 20.0, 20.0], [3000.0, 2000.0, 1000.0]]
 """)
     out = tmp_path / "out"
     assert main(["batch", str(sweep), "--out", str(out), "--workers", "2", "--save-records",
@@ -219,7 +220,7 @@ duration_s = 2.0
     assert captured.err.count("reproduce: aosat-mj run tumble") == 2
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert [r["status"] for r in rows] == ["ok", "ok", "diverged", "diverged"]
-    assert all("went unstable" in r["error"] for r in rows[2:])
+    assert all("rotation per step diverged" in r["error"] for r in rows[2:])
     assert rows[2]["grid.initial.omega_body_rpm[0]"] == 3000.0
     # --save-records: every run's records, the diverged ones up to the divergence.
     for r in rows:
@@ -367,7 +368,7 @@ def test_bad_sweeps_are_one_line_errors_before_anything_is_written(tmp_path, cap
 
 @pytest.mark.parametrize("args, message", [
     (["--quick"], "has no [quick] table"),
-    (["--workers", "0"], "--workers = 0 is not allowed"),
+    (["--workers", "0"], "argument --workers: '0' is not allowed"),
     (["--scheduler", "tcp://127.0.0.1:1"], "expected --executor dask"),
 ])
 def test_bad_options_are_one_line_errors(tmp_path, capsys, args, message):

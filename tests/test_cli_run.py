@@ -94,7 +94,7 @@ def _bad(tmp_path, *args):
     (["tumble", "--set", "physics.control_period_s=0.015"], "physics.control_period_s"),
     (["tumble", "--set", "physics.timestep_s"], "--set"),
     (["tumble", "--set", "timestep_s=0.01"], "--set"),
-    (["tumble", "--duration", "-5"], "scenario.duration_s"),
+    (["tumble", "--duration", "-5"], "--duration"),
 ], ids=["unknown-scenario", "unknown-key", "unknown-section", "negative-timestep", "zero-timestep",
         "timestep-not-a-number", "period-not-a-multiple", "set-without-equals", "set-without-dot",
         "negative-duration"])

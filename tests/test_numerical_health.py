@@ -84,7 +84,7 @@ def test_with_the_rotation_limit_lifted_the_momentum_books_stop_it():
     result = Simulator(scenario).run()
     assert result.error.startswith("the angular momentum diverged by t = 10.000 s")
     assert result.summary["momentum_drift_max_rel"] > 0.1
-    assert result.summary["n_records"] == 100  # 0 to 9.9 s: kept up to the stop
+    assert result.summary["n_records"] == 101  # 0 to 10 s: kept up to the stop, the bad state last
 
 
 def test_a_loose_bed_tumbling_at_5_rpm_drifts_at_the_contact_steps_first_order():

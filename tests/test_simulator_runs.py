@@ -286,7 +286,7 @@ def test_unstable_run_stops_with_the_time_and_keeps_finite_records():
     # limit, which would stop it first (test_numerical_health.py), are lifted so that
     # the state itself goes non-finite.
     scenario = tumble_scenario(600.0, physics={"timestep_s": 0.1, "control_period_s": 0.1,
-                                               "integrator": "Euler", "max_rotation_per_step_rad": 10.0,
+                                               "integrator": "Euler", "max_rotation_per_step_rad": 1e9,
                                                "max_momentum_drift": 1e6})
     result = Simulator(scenario).run()
     assert result.error is not None

@@ -9,7 +9,9 @@ stored with its result, so any run can be reproduced alone, bit for bit.
 - ``aosat_mj.batch.execution``: flying the runs on a process pool or a Dask
   cluster, failures and resume (``run_batch``, the worker ``run_one``);
 - ``aosat_mj.batch.results``: what a batch folder holds, the run documents
-  and ``results.parquet``, read the same way by ``aosat-mj report``.
+  (with their checksums) and ``results.parquet``, read the same way by
+  ``aosat-mj report``;
+- ``aosat_mj.batch.lifeline``: the local pool's processes die with the batch.
 """
 
 from aosat_mj.batch.execution import batch_line, run_batch, run_one
