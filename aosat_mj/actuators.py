@@ -190,8 +190,9 @@ class ReactionWheelParams:
         checks = (
             ("max_torque_nm", self.max_torque_nm, self.max_torque_nm > 0,
              "a torque > 0 N m (finite)"),
-            ("max_speed_rpm", self.max_speed_rpm, self.max_speed_rpm > 0,
-             "a speed > 0 rpm (finite)"),
+            # At most 1e5 rpm: flywheel energy stores, the fastest rotors flown, spin at 60,000.
+            ("max_speed_rpm", self.max_speed_rpm, 0 < self.max_speed_rpm <= 1e5,
+             "a speed in (0, 1e5] rpm"),
             ("coulomb_friction_nm", self.coulomb_friction_nm, self.coulomb_friction_nm >= 0,
              "a torque >= 0 N m (finite)"),
             ("viscous_friction_nm_per_rad_s", self.viscous_friction_nm_per_rad_s,

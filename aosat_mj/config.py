@@ -324,7 +324,7 @@ class FlightSection:
         _positive("flight.j_min_kgm2", self.j_min_kgm2, "kg m^2")
         _positive("flight.j_xx_kgm2", self.j_xx_kgm2, "kg m^2")
         _positive("flight.max_dipole_am2", self.max_dipole_am2, "A m^2")
-        _positive("flight.wheel_max_speed_rpm", self.wheel_max_speed_rpm, "rpm")
+        _within("flight.wheel_max_speed_rpm", self.wheel_max_speed_rpm, 1e-300, 1e5, "rpm (as reaction_wheel)")
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ origin and unrotated, which is how every variant is compiled.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -221,8 +222,10 @@ def _chamber_of(model_path: str | None) -> Chamber:
 
 def _lattice_cells(extent_m: np.ndarray, r_max_m: float) -> float:
     """Cells of the packing lattice for a largest radius ``r_max_m`` (a float: it may exceed int64)."""
+    cell = 2 * r_max_m * (1 + _LATTICE_CLEARANCE)
+    counts = [float(e) / cell if cell > 0 else math.inf for e in extent_m]
     # Python floats: a product beyond 1e308 is inf, quietly (numpy would warn).
-    return math.prod(math.floor(float(e) / (2 * r_max_m * (1 + _LATTICE_CLEARANCE))) * 1.0 for e in extent_m)
+    return math.prod(math.floor(n) if n < 1e300 else n for n in counts)
 
 
 def check_bed_fits(bed: LooseRegolith, model_path: str | Path | None = None) -> None:
@@ -254,7 +257,9 @@ def check_bed_fits(bed: LooseRegolith, model_path: str | Path | None = None) -> 
             r_limit = lo
         else:
             r_limit = r_small * 1.01
-        limit = bed.mass_kg * (r_limit / r_max) ** 3
+        # r_max is proportional to m^(1/3): scale from the same bed at 1 kg (r_max may underflow to 0).
+        r_max_1kg = float(np.max(particle_radii_m(dataclasses.replace(bed, mass_kg=1.0))))
+        limit = (r_limit / r_max_1kg) ** 3
         raise ConfigError(
             f"regolith.mass_kg = {bed.mass_kg!r} is not allowed with regolith.count = {bed.count} and "
             f"regolith.grain_density_kg_m3 = {bed.grain_density_kg_m3:g}: its particles would be up to "

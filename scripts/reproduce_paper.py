@@ -61,7 +61,7 @@ def detumble_case(args: tuple[str, float, float]) -> dict:
                                           f"initial.omega_body_rpm=[{rpm},{rpm},{rpm}]",
                                           f"physics.control_period_s={period}",
                                           "recording.decimation=10", "scenario.stop_on_mode=nominal"],
-                             duration_s=max_orbits * ORBIT_S)
+                             duration_s=round(max_orbits * ORBIT_S / period) * period)  # on the control grid
     s = fly(scenario)
     return {"law": law, "rpm": rpm, "control_period_s": period,
             "detumble_time_orbits": s["detumble_time_orbits"], "wall_time_s": s["wall_time_s"],
