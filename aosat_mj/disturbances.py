@@ -19,6 +19,7 @@ flat-plate solar pressure and drag models.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -322,6 +323,19 @@ def drag_force_torque_body(v_rel_body_m_s, density_kg_m3, facets: Facets, com_bo
 # ---------------------------------------------------------------- solar radiation pressure
 
 
+@functools.lru_cache(maxsize=64)
+def _srp_coefficients(specular, diffuse, n_faces: int) -> tuple[tuple, tuple]:
+    """Per-face (c_s, c_d), checked: fractions >= 0 with c_s + c_d <= 1."""
+    c_s = _per_face(specular, n_faces)
+    c_d = _per_face(diffuse, n_faces)
+    if c_s is None or c_d is None or not all(
+            a >= 0.0 and b >= 0.0 and a + b <= 1.0 for a, b in zip(c_s, c_d)):
+        raise ConfigError(
+            f"srp specular, diffuse = {specular!r}, {diffuse!r} is not allowed: expected "
+            "fractions >= 0 with specular + diffuse <= 1, one for all faces or one per face")
+    return c_s, c_d
+
+
 def srp_force_torque_body(sun_dir_body, facets: Facets, com_body_m,
                           specular=SRP_SPECULAR_DEFAULT, diffuse=SRP_DIFFUSE_DEFAULT,
                           pressure_n_m2: float = SOLAR_PRESSURE_N_M2,
@@ -364,14 +378,10 @@ def srp_force_torque_body(sun_dir_body, facets: Facets, com_body_m,
     torque_body_nm : ndarray of shape (3,)
         Torque about the system centre of mass, body axes [N m].
     """
-    n_faces = facets.count
-    c_s = _per_face(specular, n_faces)
-    c_d = _per_face(diffuse, n_faces)
-    if c_s is None or c_d is None or not all(
-            a >= 0.0 and b >= 0.0 and a + b <= 1.0 for a, b in zip(c_s, c_d)):
-        raise ConfigError(
-            f"srp specular, diffuse = {specular!r}, {diffuse!r} is not allowed: expected "
-            "fractions >= 0 with specular + diffuse <= 1, one for all faces or one per face")
+    try:  # checked once per set of coefficients: this runs every control step
+        c_s, c_d = _srp_coefficients(specular, diffuse, facets.count)
+    except TypeError:  # unhashable (a list or an array): checked every call
+        c_s, c_d = _srp_coefficients.__wrapped__(specular, diffuse, facets.count)
     if not (pressure_n_m2 >= 0.0 and math.isfinite(pressure_n_m2)):
         raise ConfigError(f"srp pressure_n_m2 = {pressure_n_m2!r} is not allowed: "
                           "expected a pressure >= 0 N/m^2")

@@ -282,7 +282,8 @@ class SunSensor:
         if perfect:
             return np.array(sun_dir_body, dtype=float), True
         # On Python floats: np.cross and friends cost more than the arithmetic here.
-        sx, sy, sz = (float(v) for v in sun_dir_body)
+        sx, sy, sz = (sun_dir_body.tolist() if type(sun_dir_body) is np.ndarray
+                      else (float(v) for v in sun_dir_body))
         norm = math.sqrt(sx * sx + sy * sy + sz * sz)
         if not norm > 0.0:
             raise ValueError(f"sun sensor: sun_dir_body = {sun_dir_body!r} has no direction")

@@ -151,6 +151,7 @@ class Simulator:
         self._impulse_eci_nms = np.zeros(3)  # [N m s] of the external torques so far
         self.books = ConservationWatch(phys.max_momentum_drift, MAX_ENERGY_GAIN_REL)
         self._books_every = max(1, round(BOOKS_CHECK_PERIOD_S / self.control_period_s))  # control steps
+        self._max_rotation_per_step = phys.max_rotation_per_step_rad  # [rad]
         self._step = _Step()
         self.time_s = 0.0  # [s] time of the current control step
         self._flown = False
@@ -338,9 +339,9 @@ class Simulator:
     def _check_health(self, k: int, last: bool) -> None:
         """The step's rotation against its limit; the books every 10 s of flight and at the end."""
         s = self._step
-        if not last:
-            check_step_rotation(s.t, s.rate, self.control_period_s / self._nstep_next,
-                                self.scenario.physics.max_rotation_per_step_rad)
+        step_s = self.control_period_s / self._nstep_next
+        if not last and s.rate * step_s > self._max_rotation_per_step:  # the function says why
+            check_step_rotation(s.t, s.rate, step_s, self._max_rotation_per_step)
         if k % self._books_every == 0 or last:
             self._check_books(s)
 
