@@ -20,6 +20,7 @@ npz and the Rerun recording only.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import signal
@@ -222,6 +223,16 @@ def json_default(value):
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
+
+
+def canonical_json(document, default=json_default) -> str:
+    """Sorted keys, no spaces: the one text of a document, whose sha256 names it."""
+    return json.dumps(document, sort_keys=True, separators=(",", ":"), default=default, allow_nan=True)
+
+
+def canonical_sha256(document, default=json_default) -> str:
+    """The sha256 of a document's canonical JSON (``canonical_json``), in hex."""
+    return hashlib.sha256(canonical_json(document, default).encode()).hexdigest()
 
 
 def write_json(path: str | Path, document: Mapping, *, files: StagedFiles | None = None) -> None:

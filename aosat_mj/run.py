@@ -118,8 +118,7 @@ def _write_records(path: Path, result: RunResult, scenario: Scenario, files: rec
 
 def run_id(scenario: Scenario) -> str:
     """The sha256 of a resolved scenario (its seed included): what names a run."""
-    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"), default=recording.json_default)
-    return hashlib.sha256(text.encode()).hexdigest()
+    return recording.canonical_sha256(scenario.to_dict())
 
 
 def file_sha256(path: str | os.PathLike) -> str:

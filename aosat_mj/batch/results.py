@@ -31,7 +31,6 @@ checksum, and a run that failed because an output could not be written
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -114,10 +113,7 @@ def run_document(spec, status: str, error: str | None, wall_s: float, summary: d
 
 def run_checksum(doc: Mapping) -> str:
     """The sha256 of a run document's canonical JSON (sorted keys, no spaces), its ``sha256`` left out."""
-    body = {k: v for k, v in doc.items() if k != "sha256"}
-    text = json.dumps(body, sort_keys=True, separators=(",", ":"), default=recording.json_default,
-                      allow_nan=True)
-    return hashlib.sha256(text.encode()).hexdigest()
+    return recording.canonical_sha256({k: v for k, v in doc.items() if k != "sha256"})
 
 
 def read_run(path: Path, *, require_checksum: bool = False) -> dict:

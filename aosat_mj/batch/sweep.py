@@ -105,7 +105,6 @@ as the commands give it and the base scenario's parsed table
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import itertools
 import json
 import math
@@ -121,7 +120,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from aosat_mj import config as _config
-from aosat_mj import limits
+from aosat_mj import limits, recording
 from aosat_mj.batch.results import run_name
 from aosat_mj.config import Scenario, load_scenario, load_scenario_dict
 from aosat_mj.errors import ConfigError
@@ -460,7 +459,7 @@ def load_sweep(ref: str | os.PathLike | Mapping, quick: bool = False,
         "dispersions": dispersions,
         "base_scenario": load_scenario_dict(scenario_ref),
     }
-    sha = hashlib.sha256(canonical_json(resolved).encode()).hexdigest()
+    sha = recording.canonical_sha256(resolved, default=str)
     specs = _expand(resolved, defaults, records_dir, rrd_dir)
     return Sweep(resolved, sha, scenario_ref, tuple(specs))
 
@@ -576,7 +575,7 @@ def _literal(name: str, value: Any) -> str:
 
 
 def canonical_json(document: Any) -> str:
-    """Sorted keys, no spaces: the text whose sha256 names a batch."""
-    return json.dumps(document, sort_keys=True, separators=(",", ":"), default=str)
+    """Sorted keys, no spaces, anything else as its ``str``: the text whose sha256 names a batch."""
+    return recording.canonical_json(document, default=str)
 
 
