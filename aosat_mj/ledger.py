@@ -64,30 +64,37 @@ class RigidLedger:
         self.inertia_body_kgm2 = self.group_inertia_body_kgm2.sum(axis=0)  # (3, 3) about the CoM
         self.rotor_axial_kgm2 = aosat.wheel_inertia_kgm2
 
+    def part_momenta_eci_nms(self, rot_bi: np.ndarray, omega_body_rad_s: np.ndarray,
+                             wheel_speed_rad_s: np.ndarray) -> np.ndarray:
+        """Each part's angular momentum about the system centre of mass [N m s, ECI], (3, n, 3).
+
+        h_g = R J_g omega for each part, plus R (I_a Omega x) for the wheel, with body
+        rate omega (n, 3) [rad/s, B], rotor rate Omega (n,) relative to the bus about +x
+        and R = R_BI (n, 3, 3).
+        """
+        h_body = np.einsum("gij,nj->gni", self.group_inertia_body_kgm2, omega_body_rad_s)
+        h_body[1, :, 0] += self.rotor_axial_kgm2 * wheel_speed_rad_s
+        return np.einsum("nij,gnj->gni", rot_bi, h_body)
+
     def momentum_eci_nms(self, rot_bi: np.ndarray, omega_body_rad_s: np.ndarray,
                          wheel_speed_rad_s: float) -> tuple[np.ndarray, float]:
         """Total angular momentum about the system centre of mass [N m s, ECI] at one instant,
-        and the sum of its parts' magnitudes [N m s] (the ``records`` formulas, for one row)."""
-        h_body = self.group_inertia_body_kgm2 @ omega_body_rad_s  # (3 parts, 3)
-        h_body[1, 0] += self.rotor_axial_kgm2 * wheel_speed_rad_s
-        h_eci = h_body @ rot_bi.T
+        and the sum of its parts' magnitudes [N m s]."""
+        h_eci = self.part_momenta_eci_nms(rot_bi[None], omega_body_rad_s[None], np.array([wheel_speed_rad_s]))[:, 0]
         return h_eci.sum(axis=0), float(np.linalg.norm(h_eci, axis=1).sum())
 
     def records(self, records: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Centre of mass, inertia, momenta and kinetic energy of a rigid run, vectorised.
 
-        With body rate omega (B), rotor rate Omega relative to the bus about +x and
-        R = R_BI: h_g = R J_g omega for each part about the system centre of mass,
-        plus R (I_a Omega x) for the wheel; T = 1/2 omega.J omega + I_a Omega omega_x
+        Momenta as ``part_momenta_eci_nms``; with body rate omega (B) and rotor rate
+        Omega relative to the bus about +x, T = 1/2 omega.J omega + I_a Omega omega_x
         + 1/2 I_a Omega^2.
         """
         n = len(records["t_s"])
         omega = records["omega_bi_body_rad_s"]
         spin = records["wheel_speed_rpm"] * RAD_S_PER_RPM
         rot_bi = quat_to_matrix_wxyz(records["q_bi_wxyz"])
-        h_body = np.einsum("gij,nj->gni", self.group_inertia_body_kgm2, omega)
-        h_body[1, :, 0] += self.rotor_axial_kgm2 * spin
-        h_eci = np.einsum("nij,gnj->gni", rot_bi, h_body)
+        h_eci = self.part_momenta_eci_nms(rot_bi, omega, spin)
         ia = self.rotor_axial_kgm2
         energy_groups = 0.5 * np.einsum("ni,gij,nj->gn", omega, self.group_inertia_body_kgm2, omega)
         energy_groups[1] += ia * spin * omega[:, 0] + 0.5 * ia * spin**2
