@@ -415,11 +415,9 @@ class Scenario:
                               f"time before the run's end, scenario.duration_s = {self.scenario.duration_s} s")
         if releases or self.regolith.state == "loose":
             c, period = self.contacts, self.physics.control_period_s
-            ratio = period / c.timestep_s
-            n = round(ratio) if ratio <= 2 * limits.MAX_STEPS_PER_CONTROL else 0  # no round(inf)
-            _require(1 <= n <= limits.MAX_STEPS_PER_CONTROL and abs(ratio - n) < limits.GRID_RTOL * ratio,
-                     "contacts.timestep_s", c.timestep_s, f"a divisor of physics.control_period_s = "
-                     f"{period:g} s, at most {limits.MAX_STEPS_PER_CONTROL} steps in it")
+            _require(limits.whole_steps(period, c.timestep_s) is not None, "contacts.timestep_s", c.timestep_s,
+                     f"a divisor of physics.control_period_s = {period:g} s, at most "
+                     f"{limits.MAX_STEPS_PER_CONTROL} steps in it")
             _require(self.regolith.solref_timeconst_s >= 2 * c.timestep_s - 1e-12,
                      "regolith.solref_timeconst_s", self.regolith.solref_timeconst_s,
                      f">= 2 contacts.timestep_s = {2 * c.timestep_s:g} s (MuJoCo would clamp it silently)")

@@ -129,12 +129,21 @@ def steps_per_period(name: str, period_s: float, step_name: str, step_s: float, 
     """
     cap = MAX_STEPS_PER_CONTROL
     ratio = period_s / step_s
-    n = round(ratio) if ratio <= 2 * cap else None  # ratio may be inf: round() would overflow
-    if (n is None or n > cap) and step_s != default_step_s:
+    too_many = not ratio <= 2 * cap or round(ratio) > cap  # inf fails the first: no round(inf)
+    if too_many and step_s != default_step_s:
         require(False, step_name, step_s, f"a step >= {name} / {cap} = {period_s / cap:g} s")
-    require(n is not None and 1 <= n <= cap and abs(ratio - n) < GRID_RTOL * ratio, name, period_s,
-            f"an integer multiple of {step_name} = {step_s:g} s, 1 to {cap} of them")
+    n = whole_steps(period_s, step_s)
+    require(n is not None, name, period_s, f"an integer multiple of {step_name} = {step_s:g} s, 1 to {cap} of them")
     return n
+
+
+def whole_steps(period_s: float, step_s: float) -> int | None:
+    """How many steps of ``step_s`` make ``period_s``: an integer in [1, MAX_STEPS_PER_CONTROL]
+    (to GRID_RTOL), or None when they do not."""
+    cap = MAX_STEPS_PER_CONTROL
+    ratio = period_s / step_s
+    n = round(ratio) if ratio <= 2 * cap else None  # ratio may be inf: round() would overflow
+    return n if n is not None and 1 <= n <= cap and abs(ratio - n) < GRID_RTOL * ratio else None
 
 
 def epoch_year(epoch_utc: str, after_s: float = 0.0) -> float:
