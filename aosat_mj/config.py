@@ -48,7 +48,8 @@ from aosat_mj.resources import scenarios_dir
 from aosat_mj.sensors import GyroParams, MagnetometerParams, StarTrackerParams, SunSensorParams
 from controllers.estimation import EstimatorParams
 from controllers.laws import (
-    BangBangBdotGains, BdotGains, DespinGains, DetumblePDGains, NominalPDGains, SpinGains,
+    BangBangBdotGains, BdotGains, DespinGains, DetumblePDGains, MomentumGains, NominalPDGains, PointingGains,
+    SpinGains,
 )
 from controllers.mode_manager import MODES, ModeManager, ModeManagerParams
 
@@ -343,7 +344,9 @@ class Scenario:
     detumble: DetumblePDGains = field(default_factory=DetumblePDGains)
     bdot: BdotGains = field(default_factory=BdotGains)
     bdot_bang_bang: BangBangBdotGains = field(default_factory=BangBangBdotGains)
+    momentum: MomentumGains = field(default_factory=MomentumGains)
     nominal: NominalPDGains = field(default_factory=NominalPDGains)
+    pointing: PointingGains = field(default_factory=PointingGains)
     spin: SpinGains = field(default_factory=SpinGains)
     despin: DespinGains = field(default_factory=DespinGains)
     mode_manager: ModeManagerParams = field(default_factory=ModeManagerParams)
@@ -414,6 +417,9 @@ def _coerce(path: str, value: Any, default: Any) -> Any:
     if isinstance(default, float) or default is None:  # None: an optional number, e.g. bdot.k
         if default is None and value is None:  # JSON's null (scenario.json): not given
             return None
+        if default is None and isinstance(value, (list, tuple)):  # an optional vector: its section checks the length
+            _require(all(map(limits.is_number, value)), path, value, "a list of finite numbers")
+            return tuple(float(x) for x in value)
         _require(limits.is_number(value), path, value, "a finite number")
         return float(value)
     if isinstance(default, str):

@@ -68,6 +68,8 @@ AOSAT1_J_MIN_KGM2 = 6.37e-3  # [kg m^2]
 # J_xx about the spin axis, regolith stowed: 3.50601e-2 kg m^2 from the MJCF
 # model (`aosat-mj info`), rounded.
 AOSAT1_J_XX_KGM2 = 0.0351  # [kg m^2]
+# J_yy, regolith stowed: 3.49906e-2 kg m^2 from the MJCF model, rounded.
+AOSAT1_J_YY_KGM2 = 0.0350  # [kg m^2]
 # Coil dipole limit per axis: a typical 3U value, the paper gives none
 # (docs/physics.md section 6).
 MAX_DIPOLE_AM2 = 0.2  # [A m^2]
@@ -75,3 +77,6 @@ MAX_DIPOLE_AM2 = 0.2  # [A m^2]
 # 0.015 N m s at 6000 rpm, 4 mN m.
 WHEEL_MAX_TORQUE_NM = 0.004  # [N m]
 WHEEL_MAX_SPEED_RPM = 6000.0  # [rpm]
+# Rotor inertia: 0.015 N m s at 6000 rpm (RWP015 data sheet), 2.387e-5 kg m^2; the MJCF
+# model's rotor has 2.390e-5 (`aosat-mj info`).
+WHEEL_INERTIA_KGM2 = 2.39e-5  # [kg m^2]

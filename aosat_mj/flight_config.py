@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from aosat_mj import constants, limits
 from aosat_mj.errors import require as _require
-from controllers.laws import DETUMBLE_LAWS
+from controllers.laws import DETUMBLE_LAWS, NOMINAL_LAWS
 
 
 def _positive(name: str, value: float, unit: str) -> None:
@@ -65,8 +65,10 @@ class FlightSection:
     inclination_deg: float = constants.ISS_INCLINATION_DEG  # [deg] its inclination to the equator
     j_min_kgm2: float = constants.AOSAT1_J_MIN_KGM2  # [kg m^2] minimum principal moment (B-dot gain)
     j_xx_kgm2: float = constants.AOSAT1_J_XX_KGM2  # [kg m^2] about the spin axis (ramp feed-forward)
+    j_yy_kgm2: float = constants.AOSAT1_J_YY_KGM2  # [kg m^2] about body y (the momentum laws' H = J omega)
     max_dipole_am2: float = constants.MAX_DIPOLE_AM2  # [A m^2] per coil, the limit the laws assume
     wheel_max_speed_rpm: float = constants.WHEEL_MAX_SPEED_RPM  # [rpm] the wheel fail-safes' top speed
+    wheel_inertia_kgm2: float = constants.WHEEL_INERTIA_KGM2  # [kg m^2] rotor (the pointing law's bias)
     orbit_position_error_m: float = 1000.0  # [m] 1 sigma per ECI axis of the uploaded position
     orbit_velocity_error_m_s: float = 0.1  # [m/s] 1 sigma per ECI axis of the uploaded velocity
     field_degree: int = 1  # degree of the onboard IGRF-14 field (1: the tilted dipole)
@@ -84,7 +86,9 @@ class FlightSection:
                  f"geomagnetic dipole's {tilt_deg:.2f} deg tilt, at most 180 deg)")
         _positive("flight.j_min_kgm2", self.j_min_kgm2, "kg m^2")
         _positive("flight.j_xx_kgm2", self.j_xx_kgm2, "kg m^2")
+        _positive("flight.j_yy_kgm2", self.j_yy_kgm2, "kg m^2")
         _positive("flight.max_dipole_am2", self.max_dipole_am2, "A m^2")
+        _positive("flight.wheel_inertia_kgm2", self.wheel_inertia_kgm2, "kg m^2")
         _within("flight.wheel_max_speed_rpm", self.wheel_max_speed_rpm, 1e-300, 1e5, "rpm (as reaction_wheel)")
         # An upload error of the size of the orbit is no longer an error of the state.
         _within("flight.orbit_position_error_m", self.orbit_position_error_m, 0.0, 1e6, "m")
@@ -108,11 +112,14 @@ class ControllerSection:
 
     type: str = "off"
     detumble_law: str = "pd"  # for "acs": "pd" (paper Eq. 14), "bdot_fd", "bdot_gyro", "bdot_bang_bang"
+    nominal_law: str = "pd"  # for "acs": "pd" (paper Eq. 14) or "wheel_pitch"
     dipole_body_am2: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [A m^2] for "constant"
     wheel_torque_bus_nm: float = 0.0  # [N m] for "constant": torque on the bus about +x (paper's tau_rw)
 
     def __post_init__(self):
         _require(self.type in ("off", "constant", "acs"), "controller.type", self.type,
                  '"acs", "off" or "constant"')
+        _require(self.nominal_law in NOMINAL_LAWS, "controller.nominal_law", self.nominal_law,
+                 " or ".join(map(repr, NOMINAL_LAWS)))
         _require(self.detumble_law in DETUMBLE_LAWS, "controller.detumble_law", self.detumble_law,
                  " or ".join(map(repr, DETUMBLE_LAWS)))

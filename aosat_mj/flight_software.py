@@ -4,7 +4,8 @@ The flight software knows what the scenario's ``[flight]`` section says (the
 nominal inertia, the planned orbit, the coil and wheel limits), never the
 truth model. The gains that are derived from that knowledge and that the
 scenario leaves out (``bdot.k``, ``spin.inertia_xx_kgm2``,
-``despin.inertia_xx_kgm2``, ``bdot_bang_bang.max_dipole_am2``) are filled in
+``despin.inertia_xx_kgm2``, ``bdot_bang_bang.max_dipole_am2``, the
+``momentum`` section's rate, inertia and coil limit) are filled in
 here, once.
 """
 
@@ -23,6 +24,7 @@ from controllers.ephemeris import OnboardEphemeris
 from controllers.estimation import AttitudeDetermination
 from controllers.navigation import OnboardNavigator
 from controllers.bdot import bdot_gain_avanzini
+from controllers.momentum import MomentumGains
 from aosat_mj.environment import decimal_year_from_jd, julian_date_from_iso
 from aosat_mj.geomagnetic import igrf14_coefficients
 from aosat_mj.oracle import TruthNavigator
@@ -54,12 +56,29 @@ def bdot_gain_nms(flight: FlightSection) -> float:
     return bdot_gain_avanzini(n, xi_m, flight.j_min_kgm2)
 
 
+def momentum_gains(flight: FlightSection, gains: MomentumGains) -> MomentumGains:
+    """The momentum laws' gains with what is not given taken from ``flight``.
+
+    k = 2 n (1 + sin xi_m) with n and xi_m as in ``bdot_gain_nms``; the
+    inertia (j_xx, j_yy, j_min), J_min taken about body z (the long axis);
+    the coil limit ``flight.max_dipole_am2``.
+    """
+    fill = {}
+    if gains.k_per_s is None:
+        fill["k_per_s"] = bdot_gain_nms(flight) / flight.j_min_kgm2
+    if gains.inertia_kgm2 is None:
+        fill["inertia_kgm2"] = (flight.j_xx_kgm2, flight.j_yy_kgm2, flight.j_min_kgm2)
+    if gains.max_dipole_am2 is None:
+        fill["max_dipole_am2"] = flight.max_dipole_am2
+    return dataclasses.replace(gains, **fill) if fill else gains
+
+
 def flight_gains(scenario: Scenario) -> dict:
     """The gains of each law's section, with what is not given derived from ``[flight]``.
 
-    Returns ``{"detumble", "bdot", "bdot_bang_bang", "nominal", "spin",
-    "despin"}``: the scenario's sections, those with a field left None
-    replaced by a copy with it filled in.
+    Returns ``{"detumble", "bdot", "bdot_bang_bang", "momentum", "nominal",
+    "spin", "despin"}``: the scenario's sections, those with a field left
+    None replaced by a copy with it filled in.
     """
     f = scenario.flight
     bdot, bang, spin, despin = scenario.bdot, scenario.bdot_bang_bang, scenario.spin, scenario.despin
@@ -67,12 +86,16 @@ def flight_gains(scenario: Scenario) -> dict:
         bdot = dataclasses.replace(bdot, k=bdot_gain_nms(f))
     if bang.max_dipole_am2 is None:
         bang = dataclasses.replace(bang, max_dipole_am2=f.max_dipole_am2)
+    momentum = momentum_gains(f, scenario.momentum)
+    pointing = scenario.pointing
+    if pointing.wheel_inertia_kgm2 is None:
+        pointing = dataclasses.replace(pointing, wheel_inertia_kgm2=f.wheel_inertia_kgm2)
     if spin.inertia_xx_kgm2 is None:
         spin = dataclasses.replace(spin, inertia_xx_kgm2=f.j_xx_kgm2)
     if despin.inertia_xx_kgm2 is None:
         despin = dataclasses.replace(despin, inertia_xx_kgm2=f.j_xx_kgm2)
-    return {"detumble": scenario.detumble, "bdot": bdot, "bdot_bang_bang": bang,
-            "nominal": scenario.nominal, "spin": spin, "despin": despin}
+    return {"detumble": scenario.detumble, "bdot": bdot, "bdot_bang_bang": bang, "momentum": momentum,
+            "nominal": scenario.nominal, "pointing": pointing, "spin": spin, "despin": despin}
 
 
 def build_flight_software(scenario: Scenario) -> FlightSoftware:
@@ -87,10 +110,12 @@ def build_flight_software(scenario: Scenario) -> FlightSoftware:
     if c.type == "acs":
         gains = flight_gains(scenario)
         detumble_section = {"pd": "detumble", "bdot_fd": "bdot", "bdot_gyro": "bdot",
-                            "bdot_bang_bang": "bdot_bang_bang"}[c.detumble_law]
+                            "bdot_bang_bang": "bdot_bang_bang", "momentum": "momentum",
+                            "momentum_bang_bang": "momentum"}[c.detumble_law]
         laws = {
             "detumble": make_law("detumble", detumble=c.detumble_law, gains=gains[detumble_section]),
-            "nominal": make_law("nominal", gains=gains["nominal"]),
+            "nominal": make_law("nominal", nominal=c.nominal_law,
+                                gains=gains["nominal" if c.nominal_law == "pd" else "pointing"]),
             "spin": make_law("spin", gains=gains["spin"]),
             "despin": make_law("despin", gains=gains["despin"]),
         }

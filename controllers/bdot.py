@@ -20,7 +20,7 @@ from typing import ClassVar
 import numpy as np
 
 from controllers.base import OFF_COMMAND, ActuatorCommand, Navigation
-from controllers.checks import check_positive, is_real, reject, store_floats, xyz
+from controllers.checks import check_positive, given, is_real, reject, store_floats, xyz
 
 # Below this the magnetometer is not reading the geomagnetic field (22-50 uT
 # at 400 km, docs/physics.md section 4): a B-dot law then commands zero.
@@ -62,14 +62,6 @@ def bdot_gain_avanzini(mean_motion_rad_s: float, inclination_rad: float,
         reject("bdot_gain_avanzini", "inclination_rad", inclination_rad,
                 "an inclination in [0, pi] rad")
     return 2.0 * mean_motion_rad_s * (1.0 + math.sin(inclination_rad)) * j_min_kgm2
-
-
-def _given(gains, name: str, expected: str) -> float:
-    """A derived gain the law needs: refuse None (not derived, not given)."""
-    value = getattr(gains, name)
-    if value is None:
-        reject(gains._section, name, value, expected)
-    return value
 
 
 @dataclass(frozen=True)
@@ -128,7 +120,7 @@ class BdotGyro:
 
     def __init__(self, gains: BdotGains = BdotGains()):
         self.gains = gains
-        self._k = _given(gains, "k", "a gain > 0 N m s (e.g. bdot_gain_avanzini)")
+        self._k = given(gains, "k", "a gain > 0 N m s (e.g. bdot_gain_avanzini)")
         self._b2_min = gains.min_field_t * gains.min_field_t
 
     def __call__(self, nav: Navigation, mode: str | None = None) -> ActuatorCommand:
@@ -166,7 +158,7 @@ class BdotFiniteDifference:
 
     def __init__(self, gains: BdotGains = BdotGains()):
         self.gains = gains
-        self._k = _given(gains, "k", "a gain > 0 N m s (e.g. bdot_gain_avanzini)")
+        self._k = given(gains, "k", "a gain > 0 N m s (e.g. bdot_gain_avanzini)")
         self._b2_min = gains.min_field_t * gains.min_field_t
         self._max_gap_s = gains.max_sample_gap_s
         self._prev: tuple[float, float, float, float] | None = None  # (t [s], B [T])
@@ -233,7 +225,7 @@ class BdotBangBang:
 
     def __init__(self, gains: BangBangBdotGains = BangBangBdotGains()):
         self.gains = gains
-        self._m = _given(gains, "max_dipole_am2", "a dipole > 0 A m^2 (the coil limit)")
+        self._m = given(gains, "max_dipole_am2", "a dipole > 0 A m^2 (the coil limit)")
         self._b2_min = gains.min_field_t * gains.min_field_t
 
     def __call__(self, nav: Navigation, mode: str | None = None) -> ActuatorCommand:

@@ -29,6 +29,14 @@ def check_positive(section: str, name: str, value, expected: str, zero_ok: bool 
         reject(section, name, value, expected + " (finite)")
 
 
+def given(gains, name: str, expected: str):
+    """A derived value a law needs from its gains: refuse None (neither given nor derived)."""
+    value = getattr(gains, name)
+    if value is None:
+        reject(gains._section, name, value, expected)
+    return value
+
+
 def store_floats(obj, names) -> None:
     """Store validated numbers as floats on a frozen dataclass (kp=0 -> 0.0); None stays None."""
     for name in names:

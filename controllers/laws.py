@@ -6,7 +6,8 @@ built from a frozen dataclass of gains and limits that is validated once
 also accepts, and ignores, the simulator's ``mode`` argument, so any single
 law is a ``controllers.base.Controller`` too; ``ModeController`` flies the
 law of the current mode. The laws live in rooms of their own:
-``controllers.attitude_pd``, ``controllers.bdot`` and ``controllers.spin``;
+``controllers.attitude_pd``, ``controllers.bdot``, ``controllers.momentum``
+and ``controllers.spin``;
 this module says which flies in which mode and re-exports them.
 
 Which law flies in which mode (the paper: Nallapu, Shah, Asphaug and
@@ -18,8 +19,12 @@ mode       law
 =========  ==========================================================
 detumble   ``DetumblePD`` (paper Eq. 14, "pd"), or a B-dot law:
            ``BdotFiniteDifference`` ("bdot_fd"), ``BdotGyro``
-           ("bdot_gyro"), ``BdotBangBang`` ("bdot_bang_bang")
-nominal    ``NominalPD`` (Eq. 14, the emphasis on q_e -> 0)
+           ("bdot_gyro"), ``BdotBangBang`` ("bdot_bang_bang"), or a
+           momentum law: ``MomentumDamping`` ("momentum"),
+           ``MomentumBangBang`` ("momentum_bang_bang")
+nominal    ``NominalPD`` (Eq. 14, the emphasis on q_e -> 0, "pd"), or
+           ``WheelPitchPointing`` ("wheel_pitch": body z to nadir, body x
+           on the orbit normal, pitch on the wheel)
 spin       ``SpinControl`` (Eqs. 17-18, K2 in Eq. 18; ``profile`` "step",
            the paper's, or "ramp", rate limited for the loose regolith)
 despin     ``DespinControl`` (Eqs. 17-18 with a zero target; the same profiles)
@@ -64,6 +69,8 @@ from controllers.bdot import (
     bdot_gain_avanzini,
 )
 from controllers.checks import reject
+from controllers.momentum import MomentumBangBang, MomentumDamping, MomentumGains, momentum_gain_per_s
+from controllers.pointing import PointingGains, WheelPitchPointing
 from controllers.spin import SPIN_PROFILES, DespinControl, DespinGains, SpinControl, SpinGains
 
 __all__ = [
@@ -81,14 +88,21 @@ __all__ = [
     "Law",
     "MIN_FIELD_T",
     "ModeController",
+    "MomentumBangBang",
+    "MomentumDamping",
+    "MomentumGains",
     "NominalPD",
     "NominalPDGains",
+    "NOMINAL_LAWS",
+    "WheelPitchPointing",
+    "PointingGains",
     "SPIN_PROFILES",
     "SafeMode",
     "SpinControl",
     "SpinGains",
     "bdot_gain_avanzini",
     "make_law",
+    "momentum_gain_per_s",
 ]
 
 
@@ -126,6 +140,14 @@ DETUMBLE_LAWS: Mapping[str, type] = MappingProxyType({
     "bdot_fd": BdotFiniteDifference,  # magnetometer only
     "bdot_gyro": BdotGyro,  # gyro and magnetometer
     "bdot_bang_bang": BdotBangBang,  # gyro and magnetometer, full-scale coils
+    "momentum": MomentumDamping,  # gyro, magnetometer and inertia, per-axis saturation
+    "momentum_bang_bang": MomentumBangBang,  # the same, every coil at full scale
+})
+
+#: Nominal (pointing) laws by name (``make_law("nominal", nominal=NAME)``).
+NOMINAL_LAWS: Mapping[str, type] = MappingProxyType({
+    "pd": NominalPD,  # paper Eq. 14: the orbit frame, magnetorquers only
+    "wheel_pitch": WheelPitchPointing,  # z to nadir, x on the orbit normal: pitch on the wheel
 })
 
 #: The law class of each mode (the simulator's modes, aosat_mj.config.MODES);
@@ -144,17 +166,21 @@ def _choices(names) -> str:
     return " or ".join(repr(n) for n in names)
 
 
-def make_law(mode: str, *, detumble: str = "pd", gains=None) -> Law:
+def make_law(mode: str, *, detumble: str = "pd", nominal: str = "pd", gains=None) -> Law:
     """The law that flies in ``mode``, with ``gains`` (the law's defaults if None).
 
-    ``detumble`` picks the de-tumble law by name ("pd", "bdot_fd",
-    "bdot_gyro", "bdot_bang_bang") and matters only in that mode. The safe
-    and off modes take no gains.
+    ``detumble`` picks the de-tumble law by name (``DETUMBLE_LAWS``) and
+    matters only in that mode; ``nominal`` the pointing law
+    (``NOMINAL_LAWS``). The safe and off modes take no gains.
     """
     if mode == "detumble":
         if detumble not in DETUMBLE_LAWS:
             reject("controller", "detumble", detumble, _choices(DETUMBLE_LAWS))
         cls = DETUMBLE_LAWS[detumble]
+    elif mode == "nominal":
+        if nominal not in NOMINAL_LAWS:
+            reject("controller", "nominal", nominal, _choices(NOMINAL_LAWS))
+        cls = NOMINAL_LAWS[nominal]
     elif mode in LAWS_BY_MODE:
         cls = LAWS_BY_MODE[mode]
     else:

@@ -5,12 +5,21 @@ name, dtype, shape and bytes), the summary without its wall-clock fields, and a
 few decimated rows of every float record so that a mismatch says by how much.
 Regenerate with ``python tests/golden_runs.py`` when a change is meant to alter
 results, and say so in the commit.
+
+Bits are reproducible on one platform only: the last bit of a sine, a sum or
+a contact solve depends on the CPU's instruction set and on the libraries'
+builds (measured: two x86-64 machines with the same wheels differ by 1 ulp in
+the field after one step). Each file records the platform it was made on
+(``platform_id``); on another, the test compares the decimated samples within
+a rounding-level tolerance instead, and skips the runs with a loose bed,
+whose contacts are chaotic (an ulp grows to degrees in seconds).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import platform
 import sys
 from pathlib import Path
 
@@ -23,6 +32,9 @@ GOLDEN_DIR = Path(__file__).with_name("golden")
 # Wall-clock fields vary from run to run; everything else is a pure function of the inputs.
 WALL_CLOCK_KEYS = ("wall_time_s", "real_time_factor")
 N_SAMPLES = 8  # decimated rows kept per record, for a readable diff
+
+# Runs whose loose bed makes them chaotic: comparable bit for bit on their own platform only.
+CHAOTIC = frozenset(("spin-loose", "conops"))
 
 # name -> (shipped scenario, duration [s], replacement events or None, overrides)
 RUNS: dict[str, tuple[str, float, list[dict] | None, dict]] = {
@@ -82,6 +94,21 @@ def _plain(value):
     raise TypeError(type(value))
 
 
+def platform_id() -> str:
+    """The CPU, the C library and the numerical libraries' versions: what fixes the last bits."""
+    import mujoco
+    import scipy
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return (f"{platform.machine()} {cpu} | {' '.join(platform.libc_ver())} | numpy {np.__version__} "
+            f"scipy {scipy.__version__} mujoco {mujoco.__version__}")
+
+
 def fly(name: str) -> dict:
     result = Simulator(scenario_for(name)).run()
     return fingerprint(result.records, result.summary)
@@ -94,7 +121,8 @@ def golden_path(name: str) -> Path:
 def main(names: list[str]) -> None:
     GOLDEN_DIR.mkdir(exist_ok=True)
     for name in names or list(RUNS):
-        golden_path(name).write_text(json.dumps(fly(name), indent=1, sort_keys=True) + "\n")
+        golden_path(name).write_text(json.dumps({**fly(name), "platform_id": platform_id()}, indent=1,
+                                                sort_keys=True) + "\n")
         print(f"wrote {golden_path(name)}")
 
 

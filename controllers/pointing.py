@@ -1,0 +1,118 @@
+"""Nadir pointing on the wheel and the magnetorquers: body z to nadir, body x along the orbit normal.
+
+Table 1 requirement 4 constrains body z only (within 5 deg of nadir), so the
+rotation about z is free; this law chooses it so that the wheel's axis, body
+x, lies along the orbit normal. Then the one wheel controls pitch, the
+rotation that moves body z in the orbit plane, with the whole of its 4 mN m,
+and the magnetorquers only roll and yaw, where the gravity gradient helps:
+body z, the long axis, is the minimum-inertia axis, which the gradient pulls
+to the local vertical. This is the wheel-in-pitch, magnetic roll-yaw
+arrangement of small Earth-pointing spacecraft (Sidi, *Spacecraft Dynamics
+and Control*, 1997, chapter 7; Wertz, *Spacecraft Attitude Determination and
+Control*, 1978, section 18.3), here with the wheel held near rest rather
+than biased:
+
+- **Pitch** (about body x): the wheel, tau_rw = -kp_w theta_x - kd_w omega_x.
+- **Roll and yaw** (about body y, along-track, and body z): the
+  magnetorquers, tau = -kp theta - kd omega, realised as m = B x tau / |B|^2
+  by the coil driver (the part along B is lost and made up for as the field
+  turns, twice an orbit).
+- **Momentum management**: a magnetorquer torque -k_h J_w Omega about x
+  keeps the wheel from accumulating what the disturbances give it.
+
+A momentum bias on the wheel (the classic design's gyroscopic stiffness) is
+not used: with per-axis roll and yaw PD laws the bias's gyroscopic coupling
+turns each correction by 90 deg, and the pointing wandered by 15-140 deg
+(docs/pointing.md); without it the law settles inside the cone.
+
+The target frame T is the orbit frame O turned +90 deg about o3 (nadir):
+body x = o2 (minus the orbit normal), body y = -o1, body z = o3. The errors
+are the vector part of q_BT = q_TO* q_BO (twice it, scalar part taken >= 0:
+the angle for small errors) and omega_BT = omega_BO. The law needs the
+estimated attitude, as every pointing law does, and damps the rates alone
+without one (``AD_NONE``).
+
+Units: torques [N m], rates [rad/s], body axes B.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from controllers.base import AD_NONE, ActuatorCommand, Navigation
+from controllers.checks import check_positive, given, store_floats, xyz, xyz4
+
+_C45 = math.sqrt(0.5)  # cos 45 deg = sin 45 deg: q_TO = (c, 0, 0, c), +90 deg about o3
+
+
+@dataclass(frozen=True)
+class PointingGains:
+    """Gains of the wheel-pitch pointing law (section ``pointing``).
+
+    Defaults (why): pitch on the wheel with omega_n = 0.03 rad/s and
+    zeta = 0.8 for J_xx = 0.035 kg m^2 (kp_w = J omega_n^2,
+    kd_w = 2 zeta omega_n J): a 3.5-minute response, inside the wheel's
+    4 mN m at 90 deg of error. Roll and yaw: chosen by simulation
+    (docs/pointing.md) among 1e-6 to 3e-4 N m/rad; 1e-4 N m/rad and
+    5e-3 N m s (a time constant kd/kp of 50 s) enter the cone from 90 deg
+    off within 300 s and hold it to about 1 deg on the truth; they ask for
+    more than the coils' ~1e-5 N m beyond about 6 deg, where the
+    whole-vector scaling keeps the direction. k_h = 2e-3 1/s returns the
+    wheel's momentum in about 8 minutes where the field allows.
+    """
+
+    wheel_kp: float = 3.2e-5  # [N m per rad] pitch, wheel
+    wheel_kd: float = 1.7e-3  # [N m s] pitch, wheel
+    kp: float = 1e-4  # [N m per rad] roll and yaw, magnetorquers
+    kd: float = 5e-3  # [N m s] roll and yaw, magnetorquers
+    momentum_gain_per_s: float = 2e-3  # [1/s] k_h, the wheel's momentum management
+    # [kg m^2] the rotor's inertia the software assumes; None: from [flight].
+    wheel_inertia_kgm2: float | None = None
+
+    _section: ClassVar[str] = "pointing"
+
+    def __post_init__(self):
+        s = self._section
+        for name in ("wheel_kp", "wheel_kd", "kp", "kd", "momentum_gain_per_s"):
+            check_positive(s, name, getattr(self, name), "a gain >= 0", zero_ok=True)
+        if self.wheel_inertia_kgm2 is not None:
+            check_positive(s, "wheel_inertia_kgm2", self.wheel_inertia_kgm2, "a moment > 0 kg m^2")
+        store_floats(self, ("wheel_kp", "wheel_kd", "kp", "kd", "momentum_gain_per_s", "wheel_inertia_kgm2"))
+
+
+class WheelPitchPointing:
+    """Body z to nadir, body x along the orbit normal: pitch on the wheel (module docstring).
+
+    Returns a desired magnetorquer torque (roll, yaw, momentum management)
+    and the wheel's torque on the bus (pitch). Stateless.
+    """
+
+    __slots__ = ("gains", "_kh")
+
+    def __init__(self, gains: PointingGains = PointingGains()):
+        self.gains = gains
+        j_w = given(gains, "wheel_inertia_kgm2", "a moment > 0 kg m^2 (the wheel's rotor)")
+        self._kh = gains.momentum_gain_per_s * j_w  # [N m s] per rad/s of wheel speed
+
+    def __call__(self, nav: Navigation, mode: str | None = None) -> ActuatorCommand:
+        g = self.gains
+        qw, qx, qy, qz = xyz4(nav.q_bo_wxyz)
+        # q_BT = q_TO* q_BO with q_TO = (c, 0, 0, c): a quarter turn about z.
+        ew, ex, ey, ez = _C45 * (qw + qz), _C45 * (qx + qy), _C45 * (qy - qx), _C45 * (qz - qw)
+        k = 2.0 if ew >= 0.0 else -2.0  # twice the vector part, the shorter rotation
+        if nav.status == AD_NONE:
+            k = 0.0
+        wx, wy, wz = xyz(nav.omega_body_rad_s)
+        ox, oy, oz = xyz(nav.omega_oi_body_rad_s)
+        rx, ry, rz = wx - ox, wy - oy, wz - oz  # omega_BT = omega_BO [rad/s]
+        tau = np.array((-self._kh * nav.wheel_speed_rad_s,
+                        -g.kp * k * ey - g.kd * ry,
+                        -g.kp * k * ez - g.kd * rz))
+        return ActuatorCommand(torque_body_nm=tau, wheel_torque_bus_nm=-g.wheel_kp * k * ex - g.wheel_kd * rx)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.gains!r})"
