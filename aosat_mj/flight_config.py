@@ -71,7 +71,7 @@ class FlightSection:
     wheel_inertia_kgm2: float = constants.WHEEL_INERTIA_KGM2  # [kg m^2] rotor (the pointing law's bias)
     orbit_position_error_m: float = 1000.0  # [m] 1 sigma per ECI axis of the uploaded position
     orbit_velocity_error_m_s: float = 0.1  # [m/s] 1 sigma per ECI axis of the uploaded velocity
-    field_degree: int = 1  # degree of the onboard IGRF-14 field (1: the tilted dipole)
+    field_degree: int = 8  # degree of the onboard IGRF-14 field (1: the tilted dipole)
     coil_interference: str = "compensate"  # "compensate", "duty_cycle" or "none"
     coil_calibration_error: float = 0.05  # [-] relative error of the coupling the software subtracts
     duty_cycle_steps: int = 10  # control periods per duty cycle, the first with the coils off
@@ -111,8 +111,10 @@ class ControllerSection:
     """
 
     type: str = "off"
-    detumble_law: str = "pd"  # for "acs": "pd" (paper Eq. 14), "bdot_fd", "bdot_gyro", "bdot_bang_bang"
-    nominal_law: str = "pd"  # for "acs": "pd" (paper Eq. 14) or "wheel_pitch"
+    # for "acs": "momentum" (meets Table 1 req. 3), "momentum_bang_bang", "pd" (paper Eq. 14),
+    # "bdot_fd", "bdot_gyro", "bdot_bang_bang"
+    detumble_law: str = "momentum"
+    nominal_law: str = "wheel_pitch"  # for "acs": "wheel_pitch" (meets req. 4) or "pd" (paper Eq. 14)
     dipole_body_am2: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [A m^2] for "constant"
     wheel_torque_bus_nm: float = 0.0  # [N m] for "constant": torque on the bus about +x (paper's tau_rw)
 

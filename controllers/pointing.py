@@ -12,11 +12,16 @@ and Control*, 1997, chapter 7; Wertz, *Spacecraft Attitude Determination and
 Control*, 1978, section 18.3), here with the wheel held near rest rather
 than biased:
 
-- **Pitch** (about body x): the wheel, tau_rw = -kp_w theta_x - kd_w omega_x.
+- **Pitch** (about body x): the wheel, tau_rw = -kd_w (omega_x - r_x) with
+  the rate reference r_x = -(kp_w / kd_w) theta_x.
 - **Roll and yaw** (about body y, along-track, and body z): the
-  magnetorquers, tau = -kp theta - kd omega, realised as m = B x tau / |B|^2
-  by the coil driver (the part along B is lost and made up for as the field
-  turns, twice an orbit).
+  magnetorquers, tau = -kd (omega - r), r = -(kp / kd) theta, realised as
+  m = B x tau / |B|^2 by the coil driver (the part along B is lost and made
+  up for as the field turns, twice an orbit).
+- **Slew rate**: each rate reference is clipped to +-``max_slew_rate_rad_s``,
+  so that a large error is taken out at a bounded rate. Inside the clip the
+  law is the PD law -kp theta - kd omega; a slew never takes the spacecraft
+  above the rest threshold the mode manager hands over at (0.01 rad/s).
 - **Momentum management**: a magnetorquer torque -k_h J_w Omega about x
   keeps the wheel from accumulating what the disturbances give it.
 
@@ -70,6 +75,9 @@ class PointingGains:
     kp: float = 1e-4  # [N m per rad] roll and yaw, magnetorquers
     kd: float = 5e-3  # [N m s] roll and yaw, magnetorquers
     momentum_gain_per_s: float = 2e-3  # [1/s] k_h, the wheel's momentum management
+    # [rad/s] largest rate reference per axis: sqrt(3) times it (6.9e-3 rad/s) stays below
+    # the 0.01 rad/s at which de-tumble and de-spin hand over; a 90 deg slew takes 6.5 min.
+    max_slew_rate_rad_s: float = 4e-3
     # [kg m^2] the rotor's inertia the software assumes; None: from [flight].
     wheel_inertia_kgm2: float | None = None
 
@@ -77,11 +85,14 @@ class PointingGains:
 
     def __post_init__(self):
         s = self._section
-        for name in ("wheel_kp", "wheel_kd", "kp", "kd", "momentum_gain_per_s"):
+        for name in ("wheel_kp", "kp", "momentum_gain_per_s"):
             check_positive(s, name, getattr(self, name), "a gain >= 0", zero_ok=True)
+        for name in ("wheel_kd", "kd", "max_slew_rate_rad_s"):
+            check_positive(s, name, getattr(self, name), "a value > 0")
         if self.wheel_inertia_kgm2 is not None:
             check_positive(s, "wheel_inertia_kgm2", self.wheel_inertia_kgm2, "a moment > 0 kg m^2")
-        store_floats(self, ("wheel_kp", "wheel_kd", "kp", "kd", "momentum_gain_per_s", "wheel_inertia_kgm2"))
+        store_floats(self, ("wheel_kp", "wheel_kd", "kp", "kd", "momentum_gain_per_s", "max_slew_rate_rad_s",
+                            "wheel_inertia_kgm2"))
 
 
 class WheelPitchPointing:
@@ -91,12 +102,15 @@ class WheelPitchPointing:
     and the wheel's torque on the bus (pitch). Stateless.
     """
 
-    __slots__ = ("gains", "_kh")
+    __slots__ = ("gains", "_kh", "_wheel_ratio", "_ratio", "_slew")
 
     def __init__(self, gains: PointingGains = PointingGains()):
         self.gains = gains
         j_w = given(gains, "wheel_inertia_kgm2", "a moment > 0 kg m^2 (the wheel's rotor)")
         self._kh = gains.momentum_gain_per_s * j_w  # [N m s] per rad/s of wheel speed
+        self._wheel_ratio = gains.wheel_kp / gains.wheel_kd  # [1/s] rate reference per rad
+        self._ratio = gains.kp / gains.kd
+        self._slew = gains.max_slew_rate_rad_s
 
     def __call__(self, nav: Navigation, mode: str | None = None) -> ActuatorCommand:
         g = self.gains
@@ -109,10 +123,13 @@ class WheelPitchPointing:
         wx, wy, wz = xyz(nav.omega_body_rad_s)
         ox, oy, oz = xyz(nav.omega_oi_body_rad_s)
         rx, ry, rz = wx - ox, wy - oy, wz - oz  # omega_BT = omega_BO [rad/s]
-        tau = np.array((-self._kh * nav.wheel_speed_rad_s,
-                        -g.kp * k * ey - g.kd * ry,
-                        -g.kp * k * ez - g.kd * rz))
-        return ActuatorCommand(torque_body_nm=tau, wheel_torque_bus_nm=-g.wheel_kp * k * ex - g.wheel_kd * rx)
+        slew = self._slew
+        # Rate references -(kp / kd) theta, clipped to the slew rate [rad/s].
+        cx = min(max(-self._wheel_ratio * k * ex, -slew), slew)
+        cy = min(max(-self._ratio * k * ey, -slew), slew)
+        cz = min(max(-self._ratio * k * ez, -slew), slew)
+        tau = np.array((-self._kh * nav.wheel_speed_rad_s, -g.kd * (ry - cy), -g.kd * (rz - cz)))
+        return ActuatorCommand(torque_body_nm=tau, wheel_torque_bus_nm=-g.wheel_kd * (rx - cx))
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.gains!r})"

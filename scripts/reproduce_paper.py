@@ -9,9 +9,11 @@
 Writes to ``--out``:
 
 - ``table3.md`` and ``table3.json``: de-tumble time against the initial rate
-  (30-60 rpm on each axis) for the paper's PD law and for B-dot, beside the
-  paper's column;
-- ``fig5_detumble``, ``fig6_spin``, ``fig7_despin``, ``fig8_nominal``: each a
+  (30-60 rpm on each axis) for the paper's PD law, for B-dot and for the
+  momentum law (this model's default), beside the paper's column and the
+  proved lower bound of any law with these coils (``aosat_mj.detumble_limit``);
+- ``fig5_detumble``, ``fig6_spin``, ``fig7_despin``, ``fig8_nominal`` (the
+  default laws) and ``fig8_nominal_pd`` (the paper's PD law): each a
   ``.parquet`` of the records, a ``.rrd`` Rerun recording and, when matplotlib is
   installed, a ``.png`` of the angular velocities and Euler angles;
 - ``requirements.md``: requirements 1-6, each PASS or FAIL with the measured
@@ -39,6 +41,7 @@ import numpy as np
 from aosat_mj import recording
 from aosat_mj.config import load_scenario
 from aosat_mj.constants import RAD_S_PER_RPM
+from aosat_mj.detumble_limit import detumble_limit
 from aosat_mj.metrics import (
     ATTITUDE_KNOWLEDGE_RAD, CONE_HALF_ANGLE_DEG, DETUMBLE_LIMIT_ORBITS, RATE_KNOWLEDGE_RAD_S, SETTLE_LIMIT_S,
     SPIN_TOLERANCE,
@@ -48,7 +51,9 @@ from aosat_mj.run import fly
 ORBIT_S = 5553.6  # [s] 400 km
 # Paper Table 3: de-tumble time [orbits] against the initial rate [rpm on each axis].
 PAPER_TABLE_3 = {30: 5.32, 35: 5.77, 40: 6.05, 45: 6.43, 50: 6.93, 55: 7.10, 60: 7.60}
-LAWS = {"pd": "PD (paper Eq. 14)", "bdot_gyro": "B-dot (gyro)"}
+LAWS = {"pd": "PD (paper Eq. 14)", "bdot_gyro": "B-dot (gyro)", "momentum": "momentum (default)"}
+# The nominal-pointing figures: the default law and the paper's.
+NOMINAL_LAWS = {"fig8_nominal": "wheel-pitch (default)", "fig8_nominal_pd": "PD (paper Eq. 14)"}
 MAX_ORBITS = 12.0
 # The body must turn well under a radian while a command is held (docs/physics.md section 10):
 # |omega| T <= 0.64 rad, i.e. 10 Hz up to 35 rpm on each axis and 20 Hz up to 60 rpm.
@@ -73,6 +78,13 @@ def detumble_case(args: tuple[str, float, float, list[str]]) -> dict:
     return {"law": law, "rpm": rpm, "control_period_s": period,
             "detumble_time_orbits": s["detumble_time_orbits"], "wall_time_s": s["wall_time_s"],
             "error": s["error"]}
+
+
+def bound_case(args: tuple[float, list[str]]) -> dict:
+    """The proved lower bound on the de-tumble time from ``rpm`` on each axis [orbits]."""
+    rpm, extra = args
+    scenario = load_scenario("detumble", [f"initial.omega_body_rpm=[{rpm},{rpm},{rpm}]", *extra])
+    return {"rpm": rpm, **detumble_limit(scenario)}
 
 
 def figure_case(args: tuple[str, str, list[str], float | None, Path]) -> tuple[str, dict]:
@@ -112,6 +124,15 @@ def plot_figure(path: Path, records: dict, title: str) -> bool:
     return True
 
 
+def worst_last_orbit_deg(records: dict) -> float:
+    """The largest angle of body z from nadir over the run's last orbit (or all of it) [deg]."""
+    from aosat_mj.metrics import pointing_error_deg
+
+    q = np.stack([records[f"q_bo_wxyz_{c}"] for c in "wxyz"], axis=1)
+    last = records["t_s"] >= records["t_s"][-1] - ORBIT_S
+    return float(np.max(pointing_error_deg(q[last])))
+
+
 def verdict(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
@@ -140,13 +161,15 @@ def requirements_report(table: list[dict], figures: dict[str, dict], max_orbits:
                      f"each axis, {label} | "
                      + (f"not within the {max_orbits:g} orbits run | - | FAIL |" if t is None else
                         f"{t:.2f} orbits | {DETUMBLE_LIMIT_ORBITS - t:+.2f} orbits | {verdict(t <= DETUMBLE_LIMIT_ORBITS)} |"))
-    nominal = figures["fig8_nominal"]
-    cone = nominal["time_in_cone_5deg_orbits"]
-    lines.append("| 4 | body z within a 5 deg half-cone of its target (nadir), from 90 deg off | "
-                 + (f"never in {nominal['duration_s'] / ORBIT_S:.1f} orbits; {nominal['pointing_error_deg']:.1f} deg "
-                    f"at the end | {CONE_HALF_ANGLE_DEG - nominal['pointing_error_deg']:+.1f} deg | FAIL |" if cone is None else
-                    f"inside after {cone:.2f} orbits, {nominal['pointing_error_deg']:.2f} deg at the end | "
-                    f"{CONE_HALF_ANGLE_DEG - nominal['pointing_error_deg']:+.2f} deg | PASS |"))
+    for fig, label in NOMINAL_LAWS.items():
+        nominal = figures[fig]
+        cone, worst = nominal["time_in_cone_5deg_orbits"], nominal.get("worst_last_orbit_deg")
+        lines.append(f"| 4 | body z within a 5 deg half-cone of its target (nadir), from 90 deg off, {label} | "
+                     + (f"never in {nominal['duration_s'] / ORBIT_S:.1f} orbits; {nominal['pointing_error_deg']:.1f} deg "
+                        f"at the end | {CONE_HALF_ANGLE_DEG - nominal['pointing_error_deg']:+.1f} deg | FAIL |"
+                        if cone is None else
+                        f"inside after {cone:.2f} orbits, {worst:.2f} deg at worst over the last orbit | "
+                        f"{CONE_HALF_ANGLE_DEG - worst:+.2f} deg | PASS |"))
     spin = figures["fig6_spin"]
     rate = spin["spin_rate_rpm"]
     lines.append("| 5 | spin at 1 rpm about body x | "
@@ -172,7 +195,7 @@ def requirements_report(table: list[dict], figures: dict[str, dict], max_orbits:
         "  works only through the projection m = B x tau / |B|^2 and saturation.",
         "- **Field model.** IGRF-14 to degree 13 with its secular variation, rotated with the",
         "  Earth; the paper gives no field model. The flight software carries its own, lower-degree",
-        "  model (`flight.field_degree`, the tilted dipole by default).",
+        "  model (`flight.field_degree`, 8 by default).",
         "- **Attitude knowledge.** The laws fly on the flight software's estimate (an MEKF on the",
         "  gyro, magnetometer and Sun sensor, with its own ephemeris from an uploaded state vector),",
         "  unless `--set estimator.type=truth`; the paper's requirements 1-2 are outside its scope.",
@@ -182,7 +205,11 @@ def requirements_report(table: list[dict], figures: dict[str, dict], max_orbits:
         "  point-mass zero), and the regolith is stowed.",
         "- **Nominal pointing.** With an ideal 3-axis torquer the paper's PD gains settle inside",
         "  the 5 deg cone in about 0.2 orbit; through magnetorquers alone they limit-cycle, because",
-        "  the torque along B is lost. Requirement 4 needs another law (or the wheel's help).",
+        "  the torque along B is lost. The default law turns body x onto the orbit normal and",
+        "  points with the wheel in pitch (docs/pointing.md).",
+        "- **De-tumble law.** The default, the momentum law, uses the corners of the coils' box;",
+        "  the paper's PD and B-dot laws are flown as the paper states them, their dipole scaled",
+        "  as a whole vector (docs/detumble.md).",
     ]
     return "\n".join(lines) + "\n"
 
@@ -217,27 +244,39 @@ def main(argv=None) -> int:
         ("fig6_spin", "spin", extra, 90.0 if quick else None),
         ("fig7_despin", "despin", extra, 90.0 if quick else None),
         ("fig8_nominal", "nominal", ["recording.decimation=10", *extra], 600.0 if quick else None),
+        ("fig8_nominal_pd", "nominal", ["recording.decimation=10", "controller.nominal_law=pd", *extra],
+         600.0 if quick else None),
     ]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         figure_futures = [pool.submit(figure_case, (*c, out)) for c in figure_cases]
+        bounds = {b["rpm"]: b for b in pool.map(bound_case, [(float(rpm), extra) for rpm in rates])}
         table = sorted(pool.map(detumble_case, cases), key=lambda r: (r["rpm"], r["law"]))
         figures = {}
         for future in figure_futures:
             name, summary = future.result()
+            records = recording.read_parquet(out / f"{name}.parquet")
+            if name.startswith("fig8"):
+                summary["worst_last_orbit_deg"] = worst_last_orbit_deg(records)
             figures[name] = summary
-            plot_figure(out / f"{name}.png", recording.read_parquet(out / f"{name}.parquet"),
-                        name.replace("_", ": ", 1))
+            plot_figure(out / f"{name}.png", records, name.replace("_", ": ", 1))
 
-    recording.write_json(out / "table3.json", {"paper": PAPER_TABLE_3, "rows": table})
+    recording.write_json(out / "table3.json", {"paper": PAPER_TABLE_3, "rows": table,
+                                               "bound": list(bounds.values())})
     md = ["# Table 3 rerun: de-tumble time [orbits] against the initial rate", "",
-          "| rpm on each axis | paper | " + " | ".join(LAWS.values()) + " |",
-          "|---|---|" + "---|" * len(LAWS)]
+          "The bound is the proved lower limit of any law with these coils, field, orbit and inertia",
+          "(aosat_mj/detumble_limit.py); the ratio is the momentum law's time to it.", "",
+          "| rpm on each axis | paper | " + " | ".join(LAWS.values()) + " | bound | momentum / bound |",
+          "|---|---|" + "---|" * (len(LAWS) + 2)]
     for rpm in rates:
         cells = []
         for law in LAWS:
             t = next(r for r in table if r["rpm"] == rpm and r["law"] == law)["detumble_time_orbits"]
             cells.append(f"> {max_orbits:g}" if t is None else f"{t:.2f}")
-        md.append(f"| {rpm} | {PAPER_TABLE_3[rpm]:.2f} | " + " | ".join(cells) + " |")
+        bound = bounds[float(rpm)]["bound_time_orbits"]
+        t = next(r for r in table if r["rpm"] == rpm and r["law"] == "momentum")["detumble_time_orbits"]
+        ratio = "-" if t is None or not bound else f"{t / bound:.2f}"
+        md.append(f"| {rpm} | {PAPER_TABLE_3[rpm]:.2f} | " + " | ".join(cells)
+                  + f" | {bound:.2f} | {ratio} |")
     (out / "table3.md").write_text("\n".join(md) + "\n")
     (out / "requirements.md").write_text(requirements_report(table, figures, max_orbits))
     print("\n".join(md))

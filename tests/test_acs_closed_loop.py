@@ -15,6 +15,7 @@ import pytest
 
 from aosat_mj.config import load_scenario
 from aosat_mj.errors import ConfigError
+from aosat_mj.metrics import pointing_error_deg
 from aosat_mj.simulator import Simulator
 
 RPM = math.pi / 30.0
@@ -64,14 +65,17 @@ def test_despin_reaches_rest_within_60_s():
 
 def test_detumble_from_a_moderate_rate_converges():
     # 3 rpm on each axis (0.54 rad/s, 1/12 of the paper's case) must come below
-    # 0.01 rad/s well inside req. 3's 6 orbits: within three orbits for the PD
-    # law, whose saturated torque acts at every rate but whose attitude term,
-    # flown on the estimate, hovers about the threshold at the end (measured
-    # 2.48 orbits; 1.54 on the true attitude; 0.61 in the tilted dipole field
-    # with ideal sensors), and within two for B-dot, whose Avanzini-Giulietti
-    # gain stops saturating below about 0.2 rad/s and then decays exponentially
-    # (measured 1.56). The mode manager then holds 600 s there and hands over to nominal.
-    for law, orbits in (("pd", 3.0), ("bdot_gyro", 2.0)):
+    # 0.01 rad/s well inside req. 3's 6 orbits: within 1.5 orbits for the momentum
+    # law, its coils at the box's corners down to about 0.04 rad/s (measured 1.01
+    # orbits); within four for the PD law, whose saturated torque acts at every
+    # rate but whose attitude term holds the rate at 0.01-0.02 rad/s for orbits at
+    # the end, the longer the better the estimate it acts on (measured 3.46 orbits
+    # with the degree-8 onboard field, whose estimate is good to 0.01-0.07 rad
+    # there; 2.48 with the dipole table); within two for B-dot, whose
+    # Avanzini-Giulietti gain stops saturating below about 0.2 rad/s and then
+    # decays exponentially (measured 1.56). The mode manager then holds 600 s
+    # there and hands over to nominal.
+    for law, orbits in (("momentum", 1.5), ("pd", 4.0), ("bdot_gyro", 2.0)):
         scenario = load_scenario("detumble", [f"controller.detumble_law={law}",
                                               "initial.omega_body_rpm=[3,3,3]"],
                                  duration_s=round((orbits + 0.2) * ORBIT_S, 1))  # on the 0.1 s grid
@@ -136,16 +140,23 @@ def test_bad_mode_timelines_are_rejected_before_the_run(tmp_path, events, names)
         load_scenario(_scenario_file(tmp_path, events))
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
+_PD_LIMIT_CYCLES = pytest.mark.xfail(strict=True, reason=(
     "finding: with magnetorquers alone the paper's PD (Kp 9e-5, Kd 9e-3) does not enter the 5 deg "
     "cone from 90 deg off: the projection m = B x tau / |B|^2 loses the torque along B and the loop "
-    "limit-cycles at 0.005-0.013 rad/s (pointing 20-175 deg after 4 orbits). Low averaged-theory gains "
-    "(Kp 3e-7..5e-7, Kd 3e-4..6e-4) settle to 30-50 deg against drag and gravity gradient after 8 "
-    "orbits. An ideal 3-axis torquer with the same gains enters the cone in about 0.1 orbit (paper: ~2)."))
-def test_nominal_enters_the_5_deg_cone_from_90_deg_off():
-    s = Simulator(load_scenario("nominal")).run().summary
-    assert s["time_in_cone_5deg_orbits"] is not None
+    "limit-cycles (6.1 deg after 4 orbits on the truth, 107 deg on the estimate). An ideal 3-axis "
+    "torquer with the same gains enters the cone in about 0.1 orbit (paper: ~2)."))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", [pytest.param("pd", marks=_PD_LIMIT_CYCLES), "wheel_pitch"])
+def test_requirement_4_nominal_enters_and_holds_the_5_deg_cone_from_90_deg_off(law):
+    # Req. 4 on the estimate, every disturbance on: enter the cone and stay in it to the end
+    # of the 4 orbits (wheel_pitch measured: in at 290 s, 3.6 deg at worst over the last orbit).
+    result = Simulator(load_scenario("nominal", [f"controller.nominal_law={law}"])).run()
+    s, rec = result.summary, result.records
+    assert s["time_in_cone_5deg_orbits"] is not None and s["time_in_cone_5deg_orbits"] < 1.0
+    last_orbit = rec["t_s"] >= rec["t_s"][-1] - ORBIT_S
+    assert np.max(pointing_error_deg(rec["q_bo_wxyz"][last_orbit])) < 5.0
 
 
 _PD_HOVERS = pytest.mark.xfail(strict=True, reason=(
@@ -155,7 +166,7 @@ _PD_HOVERS = pytest.mark.xfail(strict=True, reason=(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("law", [pytest.param("pd", marks=_PD_HOVERS), "bdot_gyro"])
+@pytest.mark.parametrize("law", [pytest.param("pd", marks=_PD_HOVERS), "bdot_gyro", "momentum"])
 def test_detumble_from_35_rpm_within_the_scenario_horizon(law):
     # The paper's case (35 rpm on each axis) with 0.2 A m^2 coils: below 0.01 rad/s within
     # the detumble scenario's 12 orbits (measured on the estimate: B-dot 7.33 orbits).
@@ -164,12 +175,17 @@ def test_detumble_from_35_rpm_within_the_scenario_horizon(law):
     assert s["detumble_time_orbits"] is not None and s["detumble_time_orbits"] < 12.0
 
 
+_R3_MISSED = pytest.mark.xfail(strict=True, reason=(
+    "finding: the paper's laws miss requirement 3 (below 0.01 rad/s within 6 orbits from 35 rpm) "
+    "with 0.2 A m^2 coils in the IGRF-14 field: B-dot takes 7.33 orbits, PD more than 12"))
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "finding: requirement 3 (below 0.01 rad/s within 6 orbits from 35 rpm) is not met with "
-    "0.2 A m^2 magnetorquers in the IGRF-14 field: B-dot takes 7.33 orbits, PD more than 12"))
-def test_requirement_3_detumble_from_35_rpm_within_6_orbits():
-    scenario = load_scenario("detumble", ["controller.detumble_law=bdot_gyro", "recording.decimation=10"],
+@pytest.mark.parametrize("law", [pytest.param("pd", marks=_R3_MISSED),
+                                 pytest.param("bdot_gyro", marks=_R3_MISSED), "momentum"])
+def test_requirement_3_detumble_from_35_rpm_within_6_orbits(law):
+    # The momentum law measured 5.17 orbits (the proved bound: 3.06; the greedy law on the truth 5.13).
+    scenario = load_scenario("detumble", [f"controller.detumble_law={law}", "recording.decimation=10"],
                              duration_s=6 * ORBIT_S)
     s = Simulator(scenario).run(stop_on_mode="nominal").summary
     assert s["detumble_time_orbits"] is not None and s["detumble_time_orbits"] <= 6.0

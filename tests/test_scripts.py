@@ -43,10 +43,12 @@ def test_reproduce_paper_quick(tmp_path):
     out = tmp_path / "paper"
     for name in ("table3.md", "table3.json", "requirements.md"):
         assert (out / name).is_file()
-    for fig in ("fig5_detumble", "fig6_spin", "fig7_despin", "fig8_nominal"):
+    for fig in ("fig5_detumble", "fig6_spin", "fig7_despin", "fig8_nominal", "fig8_nominal_pd"):
         assert (out / f"{fig}.parquet").is_file() and (out / f"{fig}.rrd").is_file()
     report = (out / "requirements.md").read_text()
-    assert report.count("| 3 |") == 2 and "| 4 |" in report and "| 5 |" in report
+    # Requirement 3 for each of the three de-tumble laws, 4 for each of the two pointing laws.
+    assert report.count("| 3 |") == 3 and report.count("| 4 |") == 2 and "| 5 |" in report
+    assert "bound" in (out / "table3.md").read_text()
 
 
 def test_plot_run(tmp_path):

@@ -37,12 +37,16 @@ class EstimatorParams:
     against the onboard field model, not the sensor's noise alone: a 15 nT noise on
     a 20-50 uT field is 0.03-0.04 deg, but the onboard dipole departs from the real
     field by 10.8 deg RMS along a 400 km orbit (36 deg at worst, over the South
-    Atlantic), and that error dominates. The default, 10 deg, is that RMS; it is
-    not white, which the filter's model ignores. With 5 deg the innovation test
-    took the South Atlantic for a divergence in 5 of 40 one-orbit runs. An onboard
-    table of higher degree (``flight.field_degree``) earns a smaller figure: 6.5,
-    2.9, 1.35, 0.33 and 0.10 deg RMS at degrees 2, 3, 4, 6 and 8, to which the
-    coils' residual field and the orbit's drift add about a degree.
+    Atlantic), and that error dominates. An onboard table of higher degree
+    (``flight.field_degree``) earns a smaller figure: 6.5, 2.9, 1.35, 0.33 and
+    0.10 deg RMS at degrees 2, 3, 4, 6 and 8, to which the coils' residual field
+    and the orbit's drift add about a degree. The default, 2 deg, is for the
+    default onboard table, degree 8: it gave 0.036 rad (p99) of attitude error
+    and met requirement 1 in the spin, where 1 deg gave 2e-3 rad/s of rate
+    error (the filter then trusts the field more than its errors deserve).
+    With the dipole table (degree 1) use 10 deg, that table's RMS: with 5 deg
+    the innovation test took the South Atlantic for a divergence in 5 of 40
+    one-orbit runs.
     """
 
     type: str = "mekf"
@@ -55,7 +59,7 @@ class EstimatorParams:
     # 35 rpm tumble that is 0.026 rad a second, which the filter must not mistake
     # for a divergence.
     gyro_scale_sigma: float = 7e-3
-    magnetometer_sigma_rad: float = math.radians(10.0)  # [rad] per axis across the field
+    magnetometer_sigma_rad: float = math.radians(2.0)  # [rad] per axis across the field
     # [rad] per axis across the line of sight: the coarse Sun sensors' 3 deg
     sun_sensor_sigma_rad: float = math.radians(3.0)
     star_tracker_sigma_rad: float = 1e-4  # [rad] per body axis (~20 arcsec)
