@@ -43,7 +43,8 @@ What the laws do *not* do (the flight software's coil driver,
 torque ``tau_d`` is realised as m = B x tau_d / |B|^2 with the field the
 software measured, cleaned of the coils' own, then scaled as a whole vector
 so that no coil exceeds its per-axis limit; a dipole command is scaled the
-same way. The wheel torque is clipped to the wheel's limit and cut at its top
+same way (the momentum laws return theirs already inside the box, each axis
+clipped to its own limit, which the scaling then leaves alone). The wheel torque is clipped to the wheel's limit and cut at its top
 speed by the wheel's own electronics (the simulator). The laws return raw,
 unsaturated commands.
 

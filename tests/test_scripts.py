@@ -70,3 +70,22 @@ def test_spin_profiles_quick_prints_json():
     assert by_profile["ramp"]["spinup_tangential_to_centrifugal"] < 0.65
     assert by_profile["step"]["spinup_tangential_to_centrifugal"] > 3 * by_profile["ramp"][
         "spinup_tangential_to_centrifugal"]
+
+
+def test_plot_coil_size_finds_the_smallest_coil(tmp_path):
+    # A report with two laws over three coil sizes: the smallest coil whose P(R3) reaches
+    # 0.95, and the smallest that also has its Wilson lower bound above 0.9.
+    def point(law, size, p, low, high):
+        return {"grid": {"grid.controller.detumble_law": law, "grid.flight.max_dipole_am2": size},
+                "n": 40, "requirements": {"R3": {"met": None, "n": 40, "probability": p, "ci95": [low, high]}}}
+
+    report = {"grid_axes": ["grid.controller.detumble_law", "grid.flight.max_dipole_am2"], "n_rows": 240,
+              "by_grid_point": [point("momentum", 0.1, 0.5, 0.35, 0.65), point("momentum", 0.2, 0.975, 0.87, 0.99),
+                                point("momentum", 0.3, 1.0, 0.91, 1.0), point("bdot_gyro", 0.1, 0.1, 0.04, 0.23),
+                                point("bdot_gyro", 0.2, 0.6, 0.45, 0.74), point("bdot_gyro", 0.3, 0.9, 0.77, 0.96)]}
+    path = tmp_path / "report.json"
+    path.write_text(json.dumps(report))
+    out = json.loads(run(str(SCRIPTS / "plot_coil_size.py"), str(path), "-o", str(tmp_path / "c.png")).stdout)
+    assert out["momentum"]["smallest_coil_p95_am2"] == 0.2
+    assert out["momentum"]["smallest_coil_p95_low90_am2"] == 0.3
+    assert out["bdot_gyro"]["smallest_coil_p95_am2"] is None
