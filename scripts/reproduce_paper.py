@@ -137,7 +137,8 @@ def verdict(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
 
-def requirements_report(table: list[dict], figures: dict[str, dict], max_orbits: float) -> str:
+def requirements_report(table: list[dict], figures: dict[str, dict], max_orbits: float,
+                        laws: dict[str, str]) -> str:
     def row(rpm, law):
         return next(r for r in table if r["rpm"] == rpm and r["law"] == law)
 
@@ -154,7 +155,7 @@ def requirements_report(table: list[dict], figures: dict[str, dict], max_orbits:
                          + ("no estimate | - | FAIL |" if value is None else
                             f"{value:.3g} {unit}, no estimate {100 * gap:.1f} % of the time | "
                             f"{limit / value:.2g} x | {verdict(bool(met))} |"))
-    for law, label in LAWS.items():
+    for law, label in laws.items():
         r = row(35, law) if any(x["rpm"] == 35 for x in table) else row(table[0]["rpm"], law)
         t = r["detumble_time_orbits"]
         lines.append(f"| 3 | de-tumble to below 0.01 rad/s within 6 orbits, from {r['rpm']:g} rpm on "
@@ -221,6 +222,8 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     parser.add_argument("--rates", type=float, nargs="+", metavar="RPM",
                         help="Table 3's initial rates to fly [rpm on each axis] (default all of the paper's)")
+    parser.add_argument("--laws", nargs="+", choices=list(LAWS), metavar="LAW",
+                        help="Table 3's de-tumble laws to fly (default all: " + ", ".join(LAWS) + ")")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="an override for every run (repeatable)")
     args = parser.parse_args(argv)
@@ -237,7 +240,8 @@ def main(argv=None) -> int:
     max_orbits = 0.05 if args.quick else MAX_ORBITS
     # Longest first (the cost grows with the rate), so that the two workers finish together.
     extra = list(args.overrides)
-    cases = [(law, float(rpm), max_orbits, extra) for rpm in sorted(rates, reverse=True) for law in LAWS]
+    laws = {law: LAWS[law] for law in (args.laws or LAWS)}
+    cases = [(law, float(rpm), max_orbits, extra) for rpm in sorted(rates, reverse=True) for law in laws]
     quick = args.quick
     figure_cases = [
         ("fig5_detumble", "detumble", ["recording.decimation=10", *extra], 300.0 if quick else None),
@@ -265,20 +269,20 @@ def main(argv=None) -> int:
     md = ["# Table 3 rerun: de-tumble time [orbits] against the initial rate", "",
           "The bound is the proved lower limit of any law with these coils, field, orbit and inertia",
           "(aosat_mj/detumble_limit.py); the ratio is the momentum law's time to it.", "",
-          "| rpm on each axis | paper | " + " | ".join(LAWS.values()) + " | bound | momentum / bound |",
-          "|---|---|" + "---|" * (len(LAWS) + 2)]
+          "| rpm on each axis | paper | " + " | ".join(laws.values()) + " | bound | momentum / bound |",
+          "|---|---|" + "---|" * (len(laws) + 2)]
     for rpm in rates:
         cells = []
-        for law in LAWS:
+        for law in laws:
             t = next(r for r in table if r["rpm"] == rpm and r["law"] == law)["detumble_time_orbits"]
             cells.append(f"> {max_orbits:g}" if t is None else f"{t:.2f}")
         bound = bounds[float(rpm)]["bound_time_orbits"]
-        t = next(r for r in table if r["rpm"] == rpm and r["law"] == "momentum")["detumble_time_orbits"]
+        t = next((r["detumble_time_orbits"] for r in table if r["rpm"] == rpm and r["law"] == "momentum"), None)
         ratio = "-" if t is None or not bound else f"{t / bound:.2f}"
         md.append(f"| {rpm} | {PAPER_TABLE_3[rpm]:.2f} | " + " | ".join(cells)
                   + f" | {bound:.2f} | {ratio} |")
     (out / "table3.md").write_text("\n".join(md) + "\n")
-    (out / "requirements.md").write_text(requirements_report(table, figures, max_orbits))
+    (out / "requirements.md").write_text(requirements_report(table, figures, max_orbits, laws))
     print("\n".join(md))
     print(f"\nwrote {out}/ in {time.perf_counter() - wall0:.0f} s", file=sys.stderr)
     return 0

@@ -6,6 +6,7 @@ finding to report, not a tolerance to loosen.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -13,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from aosat_mj.config import load_scenario
+from aosat_mj.config import Event, load_scenario
 from aosat_mj.errors import ConfigError
 from aosat_mj.metrics import pointing_error_deg
 from aosat_mj.simulator import Simulator
@@ -226,3 +227,17 @@ def test_spin_up_with_a_loose_bed_reaches_1_rpm_and_holds():
     assert s["spin_rate_rpm"] == pytest.approx(1.0, rel=0.02)
     h = result.records["h_total_eci_nms"]
     assert np.linalg.norm(h[-1]) < 0.02 * np.linalg.norm(result.records["h_bus_eci_nms"][-1])
+
+
+@pytest.mark.slow
+def test_requirement_4_holds_with_the_regolith_released_in_nominal_pointing():
+    # The bed let go inside the cone (in at about 414 s from 90 deg off): 100 loose grains
+    # shift the inertia and knock the bus, and the wheel-pitch law keeps body z within the
+    # 5 deg cone for the 1400 s after (measured: 2.7 deg at worst).
+    scenario = load_scenario("nominal", ["regolith.count=100"], duration_s=2000.0)
+    scenario = dataclasses.replace(scenario, events=(Event(t_s=600.0, action="release"),))
+    result = Simulator(scenario).run()
+    assert result.error is None and result.summary["final_mode"] == "nominal"
+    rec = result.records
+    after = rec["t_s"] >= 600.0
+    assert np.max(pointing_error_deg(rec["q_bo_wxyz"][after])) < 5.0
