@@ -144,7 +144,7 @@ def test_bad_mode_timelines_are_rejected_before_the_run(tmp_path, events, names)
 _PD_LIMIT_CYCLES = pytest.mark.xfail(strict=True, reason=(
     "finding: with magnetorquers alone the paper's PD (Kp 9e-5, Kd 9e-3) does not enter the 5 deg "
     "cone from 90 deg off: the projection m = B x tau / |B|^2 loses the torque along B and the loop "
-    "limit-cycles (6.1 deg after 4 orbits on the truth, 107 deg on the estimate). An ideal 3-axis "
+    "limit-cycles (after 4 orbits: 6.1 deg on the truth, 29.9 deg on the estimate). An ideal 3-axis "
     "torquer with the same gains enters the cone in about 0.1 orbit (paper: ~2)."))
 
 
