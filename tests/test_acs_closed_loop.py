@@ -185,7 +185,7 @@ _R3_MISSED = pytest.mark.xfail(strict=True, reason=(
 @pytest.mark.parametrize("law", [pytest.param("pd", marks=_R3_MISSED),
                                  pytest.param("bdot_gyro", marks=_R3_MISSED), "momentum"])
 def test_requirement_3_detumble_from_35_rpm_within_6_orbits(law):
-    # The momentum law measured 5.17 orbits (the proved bound: 3.06; the greedy law on the truth 5.13).
+    # The momentum law measured 5.16 orbits (the proved bound: 3.06; the greedy law on the truth 5.13).
     scenario = load_scenario("detumble", [f"controller.detumble_law={law}", "recording.decimation=10"],
                              duration_s=6 * ORBIT_S)
     s = Simulator(scenario).run(stop_on_mode="nominal").summary
