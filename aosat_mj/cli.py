@@ -98,8 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_cmd_run)
 
     batch = sub.add_parser("batch", help="fly a sweep or Monte Carlo batch of runs in parallel")
-    batch.add_argument("sweep", help="a shipped sweep name (detumble-mc, spin-mc, payload-envelope) or a "
-                                     "sweep .toml file (format: aosat_mj/batch/sweep.py)")
+    batch.add_argument("sweep", help="a shipped sweep name (detumble-mc, pointing-mc, coil-size, knowledge-mc, "
+                                     "spin-mc, payload-envelope) or a sweep .toml file (format: "
+                                     "aosat_mj/batch/sweep.py)")
     batch.add_argument("--out", required=True, metavar="DIR",
                        help="write batch.json, runs/run_NNNNNN.json and results.parquet here")
     batch.add_argument("--workers", type=_workers, default=None, metavar="N",
