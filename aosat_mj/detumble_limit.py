@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.metrics import RATE_LIMIT_RAD_S
 
 if TYPE_CHECKING:
@@ -94,17 +95,16 @@ def detumble_limit(scenario: Scenario, max_orbits: float = 12.0) -> dict:
     ``max_dipole_am2`` (the true coils' per-axis limit, the smallest axis) and
     ``mean_field_t`` (mean |B| over the samples used).
     """
-    from aosat_mj.orbit_environment import OrbitEnvironment
     from aosat_mj.simulator import Simulator
     from aosat_mj.state import initial_motion
 
     sim = Simulator(scenario)
     env = sim.environment
     t = np.arange(0.0, max_orbits * env.orbit.period_s + FIELD_SAMPLE_S, FIELD_SAMPLE_S)
-    rows = OrbitEnvironment.at_times(env, t)
+    rows = env.at_times(t)
     b_norm = np.linalg.norm(rows["b_eci_t"], axis=1)
     rot_bi, omega_body = initial_motion(scenario, rows["rot_oi"][0], rows["omega_oi_eci_rad_s"][0])
-    wheel = scenario.initial.wheel_speed_rpm * math.pi / 30.0
+    wheel = scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM
     h0 = float(np.linalg.norm(sim.rigid_ledger.momentum_eci_nms(rot_bi, omega_body, wheel)[0]))
     j = sim.rigid_ledger.inertia_body_kgm2
     n = float(np.linalg.norm(rows["omega_oi_eci_rad_s"][0]))

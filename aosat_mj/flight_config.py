@@ -68,7 +68,7 @@ class FlightSection:
     j_yy_kgm2: float = constants.AOSAT1_J_YY_KGM2  # [kg m^2] about body y (the momentum laws' H = J omega)
     max_dipole_am2: float = constants.MAX_DIPOLE_AM2  # [A m^2] per coil, the limit the laws assume
     wheel_max_speed_rpm: float = constants.WHEEL_MAX_SPEED_RPM  # [rpm] the wheel fail-safes' top speed
-    wheel_inertia_kgm2: float = constants.WHEEL_INERTIA_KGM2  # [kg m^2] rotor (the pointing law's bias)
+    wheel_inertia_kgm2: float = constants.WHEEL_INERTIA_KGM2  # [kg m^2] rotor (pointing: the wheel's momentum)
     orbit_position_error_m: float = 1000.0  # [m] 1 sigma per ECI axis of the uploaded position
     orbit_velocity_error_m_s: float = 0.1  # [m/s] 1 sigma per ECI axis of the uploaded velocity
     field_degree: int = 8  # degree of the onboard IGRF-14 field (1: the tilted dipole)

@@ -24,7 +24,7 @@ from controllers.ephemeris import OnboardEphemeris
 from controllers.estimation import AttitudeDetermination
 from controllers.navigation import OnboardNavigator
 from controllers.bdot import bdot_gain_avanzini
-from controllers.momentum import MomentumGains
+from controllers.momentum import MomentumGains, momentum_gain_per_s
 from aosat_mj.environment import decimal_year_from_jd, julian_date_from_iso
 from aosat_mj.geomagnetic import igrf14_coefficients
 from aosat_mj.oracle import TruthNavigator
@@ -36,6 +36,12 @@ from controllers.mode_manager import ModeManager
 
 if TYPE_CHECKING:
     from aosat_mj.config import FlightSection, Scenario
+
+
+def _gain_orbit(flight: FlightSection) -> tuple[float, float]:
+    """(n [rad/s], xi_m [rad]) the derived de-tumble gains assume (``bdot_gain_nms``)."""
+    n = float(mean_motion_rad_s(R_EARTH_EQ_M + flight.altitude_km * 1e3))
+    return n, math.radians(flight.inclination_deg) + GEOMAGNETIC_DIPOLE_TILT_2025_RAD
 
 
 def bdot_gain_nms(flight: FlightSection) -> float:
@@ -51,9 +57,7 @@ def bdot_gain_nms(flight: FlightSection) -> float:
     35(4), 2012 (``controllers.bdot.bdot_gain_avanzini``). The defaults give
     2.6997e-5 N m s.
     """
-    n = float(mean_motion_rad_s(R_EARTH_EQ_M + flight.altitude_km * 1e3))
-    xi_m = math.radians(flight.inclination_deg) + GEOMAGNETIC_DIPOLE_TILT_2025_RAD
-    return bdot_gain_avanzini(n, xi_m, flight.j_min_kgm2)
+    return bdot_gain_avanzini(*_gain_orbit(flight), flight.j_min_kgm2)
 
 
 def momentum_gains(flight: FlightSection, gains: MomentumGains) -> MomentumGains:
@@ -65,7 +69,7 @@ def momentum_gains(flight: FlightSection, gains: MomentumGains) -> MomentumGains
     """
     fill = {}
     if gains.k_per_s is None:
-        fill["k_per_s"] = bdot_gain_nms(flight) / flight.j_min_kgm2
+        fill["k_per_s"] = momentum_gain_per_s(*_gain_orbit(flight))
     if gains.inertia_kgm2 is None:
         fill["inertia_kgm2"] = (flight.j_xx_kgm2, flight.j_yy_kgm2, flight.j_min_kgm2)
     if gains.max_dipole_am2 is None:

@@ -27,6 +27,18 @@ from controllers.checks import check_positive, given, is_real, reject, store_flo
 MIN_FIELD_T = 1e-6  # [T]
 
 
+def avanzini_rate(caller: str, mean_motion_rad_s: float, inclination_rad: float) -> float:
+    """2 n (1 + sin xi_m) [1/s], the rate of Avanzini and Giulietti's gain; a bad input names ``caller``.
+
+    ``bdot_gain_avanzini`` is this times J_min; the momentum laws' rate
+    (``controllers.momentum.momentum_gain_per_s``) is this as it stands.
+    """
+    check_positive(caller, "mean_motion_rad_s", mean_motion_rad_s, "a mean motion > 0 rad/s")
+    if not (is_real(inclination_rad) and 0.0 <= inclination_rad <= math.pi):
+        reject(caller, "inclination_rad", inclination_rad, "an inclination in [0, pi] rad")
+    return 2.0 * mean_motion_rad_s * (1.0 + math.sin(inclination_rad))
+
+
 def bdot_gain_avanzini(mean_motion_rad_s: float, inclination_rad: float,
                        j_min_kgm2: float) -> float:
     """Quasi-minimum-time B-dot gain, k* = 2 n (1 + sin xi_m) J_min [N m s].
@@ -58,10 +70,7 @@ def bdot_gain_avanzini(mean_motion_rad_s: float, inclination_rad: float,
     check_positive("bdot_gain_avanzini", "mean_motion_rad_s", mean_motion_rad_s,
                     "a mean motion > 0 rad/s")
     check_positive("bdot_gain_avanzini", "j_min_kgm2", j_min_kgm2, "a moment > 0 kg m^2")
-    if not (is_real(inclination_rad) and 0.0 <= inclination_rad <= math.pi):
-        reject("bdot_gain_avanzini", "inclination_rad", inclination_rad,
-                "an inclination in [0, pi] rad")
-    return 2.0 * mean_motion_rad_s * (1.0 + math.sin(inclination_rad)) * j_min_kgm2
+    return avanzini_rate("bdot_gain_avanzini", mean_motion_rad_s, inclination_rad) * j_min_kgm2
 
 
 @dataclass(frozen=True)

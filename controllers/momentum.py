@@ -32,14 +32,13 @@ spacecraft", J. Guidance, Control, and Dynamics 35(4), 2012 (the gain).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from controllers.base import OFF_COMMAND, ActuatorCommand, Navigation
-from controllers.bdot import MIN_FIELD_T
+from controllers.bdot import MIN_FIELD_T, avanzini_rate
 from controllers.checks import check_positive, given, is_real, reject, store_floats, xyz
 
 
@@ -57,12 +56,7 @@ def momentum_gain_per_s(mean_motion_rad_s: float, inclination_rad: float) -> flo
     inclination_rad : float
         Inclination xi_m of the orbit to the geomagnetic equator [rad], in [0, pi].
     """
-    check_positive("momentum_gain_per_s", "mean_motion_rad_s", mean_motion_rad_s,
-                   "a mean motion > 0 rad/s")
-    if not (is_real(inclination_rad) and 0.0 <= inclination_rad <= math.pi):
-        reject("momentum_gain_per_s", "inclination_rad", inclination_rad,
-               "an inclination in [0, pi] rad")
-    return 2.0 * mean_motion_rad_s * (1.0 + math.sin(inclination_rad))
+    return avanzini_rate("momentum_gain_per_s", mean_motion_rad_s, inclination_rad)
 
 
 @dataclass(frozen=True)
