@@ -370,6 +370,11 @@ class Scenario:
             _require(self.regolith.solref_timeconst_s >= 2 * c.timestep_s - 1e-12,
                      "regolith.solref_timeconst_s", self.regolith.solref_timeconst_s,
                      f">= 2 contacts.timestep_s = {2 * c.timestep_s:g} s (MuJoCo would clamp it silently)")
+        if self.controller.type == "python":  # build it once, so that a bad factory fails here
+            from aosat_mj.plugins import build_user_controller
+
+            build_user_controller(self)
+            return
         if self.controller.type != "acs":
             return
         try:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from aosat_mj import constants, limits
 from aosat_mj.errors import require as _require
+from aosat_mj.plugins import check_factory_text
 from controllers.laws import DETUMBLE_LAWS, NOMINAL_LAWS
 
 
@@ -26,6 +27,8 @@ def _within(name: str, value: float, low: float, high: float, unit: str) -> None
 
 #: How the flight software copes with the coils' field in the magnetometer.
 COIL_INTERFERENCE = ("compensate", "duty_cycle", "none")
+#: What can fly (``controller.type``).
+CONTROLLER_TYPES = ("acs", "off", "constant", "python")
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,8 @@ class ControllerSection:
     ``acs``: the flight software, the mode manager with the law of each mode
     (gains in [detumble], [bdot], [bdot_bang_bang], [nominal], [spin], [despin],
     thresholds in [mode_manager], what it assumes of the spacecraft in [flight]);
-    ``off``: actuators off; ``constant``: fixed commands.
+    ``off``: actuators off; ``constant``: fixed commands; ``python``: your own
+    controller, made by ``factory`` (``aosat_mj.plugins``).
     """
 
     type: str = "off"
@@ -117,10 +121,14 @@ class ControllerSection:
     nominal_law: str = "wheel_pitch"  # for "acs": "wheel_pitch" (meets req. 4) or "pd" (paper Eq. 14)
     dipole_body_am2: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [A m^2] for "constant"
     wheel_torque_bus_nm: float = 0.0  # [N m] for "constant": torque on the bus about +x (paper's tau_rw)
+    factory: str = ""  # for "python": "package.module:name" or "file.py:name", called as name(scenario)
+    parameters: tuple[float, ...] | None = None  # for "python": numbers the factory reads, in its order
 
     def __post_init__(self):
-        _require(self.type in ("off", "constant", "acs"), "controller.type", self.type,
-                 '"acs", "off" or "constant"')
+        _require(self.type in CONTROLLER_TYPES, "controller.type", self.type,
+                 " or ".join(map(repr, CONTROLLER_TYPES)))
+        if self.type == "python":
+            check_factory_text(self.factory)
         _require(self.nominal_law in NOMINAL_LAWS, "controller.nominal_law", self.nominal_law,
                  " or ".join(map(repr, NOMINAL_LAWS)))
         _require(self.detumble_law in DETUMBLE_LAWS, "controller.detumble_law", self.detumble_law,

@@ -28,6 +28,7 @@ from controllers.momentum import MomentumGains, momentum_gain_per_s
 from aosat_mj.environment import decimal_year_from_jd, julian_date_from_iso
 from aosat_mj.geomagnetic import igrf14_coefficients
 from aosat_mj.oracle import TruthNavigator
+from aosat_mj.plugins import build_user_controller
 from aosat_mj.orbit import TwoBodyOrbit, mean_motion_rad_s
 from aosat_mj.orbit_environment import orbit_elements
 from controllers.flight import FlightSoftware, Navigator, as_flight_software
@@ -107,8 +108,10 @@ def build_flight_software(scenario: Scenario) -> FlightSoftware:
 
     "acs": the mode manager (thresholds from ``[mode_manager]``, the spin
     target from ``[spin]``, the wheel's top speed from ``[flight]``) with the
-    law of each mode; "constant": fixed commands; "off": actuators off. The
-    last two fly under a manager that takes every commanded mode.
+    law of each mode; "python": what ``controller.factory`` makes
+    (``aosat_mj.plugins``); "constant": fixed commands; "off": actuators off.
+    The last three fly under a manager that takes every commanded mode
+    (unless the factory returns a whole ``FlightSoftware``).
     """
     c = scenario.controller
     if c.type == "acs":
@@ -127,7 +130,9 @@ def build_flight_software(scenario: Scenario) -> FlightSoftware:
                               spin_rate_rpm=scenario.spin.spin_rate_rpm,
                               wheel_max_speed_rpm=scenario.flight.wheel_max_speed_rpm)
         return FlightSoftware(manager, ModeController(laws), build_navigator(scenario), build_coil_driver(scenario))
-    if c.type == "constant":
+    if c.type == "python":
+        controller = build_user_controller(scenario)
+    elif c.type == "constant":
         controller = ConstantController(c.dipole_body_am2, c.wheel_torque_bus_nm)
     else:
         controller = OffController()
