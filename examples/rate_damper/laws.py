@@ -17,7 +17,6 @@ N m s.
 
 from __future__ import annotations
 
-
 from controllers.base import ActuatorCommand, Navigation
 
 DEFAULT_KD_NMS = 2e-4  # [N m s]: about 1e-5 N m, the coils' reach, at 0.05 rad/s
