@@ -32,7 +32,7 @@ from aosat_mj.plugins import build_user_controller
 from aosat_mj.orbit import TwoBodyOrbit, mean_motion_rad_s
 from aosat_mj.orbit_environment import orbit_elements
 from controllers.flight import FlightSoftware, Navigator, as_flight_software
-from controllers.laws import ModeController, make_law
+from controllers.laws import DETUMBLE_LAWS, NOMINAL_LAWS, ModeController, gains_section, make_law
 from controllers.mode_manager import ModeManager
 
 if TYPE_CHECKING:
@@ -116,13 +116,11 @@ def build_flight_software(scenario: Scenario) -> FlightSoftware:
     c = scenario.controller
     if c.type == "acs":
         gains = flight_gains(scenario)
-        detumble_section = {"pd": "detumble", "bdot_fd": "bdot", "bdot_gyro": "bdot",
-                            "bdot_bang_bang": "bdot_bang_bang", "momentum": "momentum",
-                            "momentum_bang_bang": "momentum"}[c.detumble_law]
         laws = {
-            "detumble": make_law("detumble", detumble=c.detumble_law, gains=gains[detumble_section]),
+            "detumble": make_law("detumble", detumble=c.detumble_law,
+                                 gains=gains[gains_section(DETUMBLE_LAWS[c.detumble_law])]),
             "nominal": make_law("nominal", nominal=c.nominal_law,
-                                gains=gains["nominal" if c.nominal_law == "pd" else "pointing"]),
+                                gains=gains[gains_section(NOMINAL_LAWS[c.nominal_law])]),
             "spin": make_law("spin", gains=gains["spin"]),
             "despin": make_law("despin", gains=gains["despin"]),
         }

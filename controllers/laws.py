@@ -60,6 +60,7 @@ mujoco, rerun or aosat_mj: it could fly.
 
 from __future__ import annotations
 
+import inspect
 from types import MappingProxyType
 from typing import Mapping, Protocol
 
@@ -81,6 +82,7 @@ __all__ = [
     "BdotGains",
     "BdotGyro",
     "DETUMBLE_LAWS",
+    "gains_section",
     "DespinControl",
     "DespinGains",
     "DetumblePD",
@@ -161,6 +163,11 @@ LAWS_BY_MODE: Mapping[str, type] = MappingProxyType({
     "safe": SafeMode,
     "off": SafeMode,
 })
+
+
+def gains_section(law_class: type) -> str:
+    """The scenario section that holds ``law_class``'s gains: its default gains' ``_section``."""
+    return inspect.signature(law_class).parameters["gains"].default._section
 
 
 def _choices(names) -> str:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shlex
 import tempfile
 import uuid
 from pathlib import Path
@@ -24,43 +23,13 @@ from hypothesis import strategies as st
 
 from aosat_mj.batch import execution
 from aosat_mj.batch import flatten_summary, load_sweep, run_batch, run_one, run_seed, toml_literal
-from aosat_mj.cli import build_parser, main
-from aosat_mj.config import load_scenario
+from aosat_mj.cli import main
 from aosat_mj.flight_software import build_flight_software
-from aosat_mj.simulator import Simulator
-
-TIMING = {"wall_time_s", "real_time_factor"}  # the only summary values a rerun may change
-
+from batch_helpers import one_error_line, rerun_command, same, untimed
 
 def write_sweep(path: Path, text: str) -> Path:
     path.write_text(text)
     return path
-
-
-def same(a: dict, b: dict) -> bool:
-    """Equal bit for bit: repr tells -0.0 from 0.0 and compares NaN with NaN."""
-    return {k: repr(v) for k, v in a.items()} == {k: repr(v) for k, v in b.items()}
-
-
-def untimed(summary: dict) -> dict:
-    return {k: v for k, v in summary.items() if k not in TIMING}
-
-
-def rerun_command(command: str):
-    """Fly a stored command in this process, as ``aosat-mj run`` would; its flattened summary."""
-    argv = shlex.split(command)
-    assert argv[:2] == ["aosat-mj", "run"]
-    args = build_parser().parse_args(argv[1:])
-    scenario = load_scenario(args.scenario, args.overrides, duration_s=args.duration, seed=args.seed)
-    return scenario, flatten_summary(Simulator(scenario).run().summary)
-
-
-def one_error_line(capsys) -> str:
-    err = capsys.readouterr().err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("aosat-mj: error: "), err
-    return lines[0]
 
 
 DETUMBLE_SWEEP = """

@@ -5,6 +5,7 @@ approximates: a sweep of ``flight.*`` retunes it, a change of the truth model
 ([orbit], [regolith], [magnetorquer], [reaction_wheel]) does not.
 """
 
+import inspect
 import json
 import math
 
@@ -187,3 +188,15 @@ def test_flight_software_is_passed_through_and_plain_types_are_wrapped():
     c = load_scenario("wheel-step").controller
     assert cmd.wheel_torque_bus_nm == c.wheel_torque_bus_nm
     assert np.array_equal(cmd.dipole_body_am2, c.dipole_body_am2)
+
+
+def test_every_law_finds_its_gains_among_the_flight_gains():
+    # The composition root hands each law its section's gains (the law's default gains
+    # name their section): every de-tumble and nominal law has one that flight_gains fills.
+    from controllers.laws import DETUMBLE_LAWS, NOMINAL_LAWS, gains_section
+
+    gains = flight_gains(load_scenario("detumble"))
+    for name, cls in {**DETUMBLE_LAWS, **{f"nominal {k}": v for k, v in NOMINAL_LAWS.items()}}.items():
+        section = gains_section(cls)
+        assert section in gains, name
+        assert type(gains[section]) is type(inspect.signature(cls).parameters["gains"].default), name

@@ -20,8 +20,8 @@ from aosat_mj.config import load_scenario
 from aosat_mj.errors import ConfigError
 from aosat_mj.simulator import Simulator
 from examples.rate_damper.laws import RateDamper
-from tests.law_inputs import OMEGA_OI_BODY, readings
-from tests.test_batch import one_error_line, rerun_command, same, untimed
+from batch_helpers import one_error_line, rerun_command, same, untimed
+from law_inputs import OMEGA_OI_BODY, readings
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "rate_damper"
