@@ -120,7 +120,7 @@ class OrbitSection:
 
 @dataclass(frozen=True)
 class PhysicsSection:
-    """Integration (README, "Integrator and timestep")."""
+    """Integration (docs/validation.md, "Integrator and timestep")."""
 
     timestep_s: float = 0.01  # [s] converged for a 35 rpm tumble with RK4
     control_period_s: float = 0.1  # [s] an integer multiple of timestep_s
@@ -160,7 +160,7 @@ class PhysicsSection:
 class ContactsSection:
     """Integration and constraint solver while loose particles fly (rigid phases ignore it).
 
-    Defaults chosen by measurement (scripts/bench_particles.py, README): the cheapest
+    Defaults chosen by measurement (scripts/bench_particles.py, docs/validation.md): the cheapest
     choice that conserves the angular momentum of a loose bed spinning about body x
     (1e-7 per second), keeps penetration below 10 % of a radius and converges within
     its iterations. implicitfast is first order: once the bus nutates it drifts as the

@@ -23,7 +23,7 @@ BOOKS_CHECK_PERIOD_S = 10.0
 # spin-loose cycle and 3.6e-4 in payload-envelope points; 0.05 is 20 times that.
 MAX_ENERGY_GAIN_REL = 0.05
 # The defaults of physics.max_momentum_drift (1e-2) and physics.max_rotation_per_step_rad
-# (0.5 rad), by measurement (README, "Reliability"): the drift of normal runs is below
+# (0.5 rad), by measurement (docs/reliability.md): the drift of normal runs is below
 # 1e-6 torque-free or spinning, up to 7.2e-4 over a whole 35 rpm de-tumble (the coils'
 # impulse is estimated at each hold's starting rate while the body nutates) and 1e-4
 # for loose beds spinning at up to 4 rpm, so 1e-2 is 14 times the worst. RK4's drift on a

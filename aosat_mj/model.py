@@ -91,7 +91,7 @@ class LooseRegolith:
 
     def __post_init__(self) -> None:
         _require(isinstance(self.count, int) and 1 <= self.count <= MAX_PARTICLES, "regolith.count",
-                 self.count, f"an integer in [1, {MAX_PARTICLES}] (beyond it a run costs hours, README)")
+                 self.count, f"an integer in [1, {MAX_PARTICLES}] (beyond it a run costs hours, docs/performance.md)")
         _require(self.radius_m is None or 1e-6 <= self.radius_m <= 0.1, "regolith.radius_m", self.radius_m,
                  "a radius in [1e-6, 0.1] m (dust to the chamber's 90 mm width), or none to derive it "
                  "from the grain density")
@@ -122,7 +122,7 @@ class LooseRegolith:
 
 Regolith = Union[StowedRegolith, LumpedRegolith, LooseRegolith]
 
-# Largest loose bed: 3000 particles already run below real time (README, "Speed").
+# Largest loose bed: 3000 particles already run below real time (docs/performance.md).
 MAX_PARTICLES = 10000
 
 

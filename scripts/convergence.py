@@ -7,7 +7,7 @@ integrator and physics timestep, and compared at the end with a DOP853
 (rtol 1e-11) integration of the gyrostat equations (aosat_mj.reference):
 attitude error [rad], body-rate error [rad/s], ECI angular-momentum drift and
 kinetic-energy drift (relative), and the wall time per simulated orbit.
-Halve the step until the answer stops changing; the README records the table.
+Halve the step until the answer stops changing; docs/validation.md records the table.
 """
 
 from __future__ import annotations

@@ -63,7 +63,7 @@ def test_torque_free_spin_about_x_conserves_angular_momentum(torque_free):
     """A spin about body x (near a principal axis), wheel at -1000 rpm, bed loose, nothing external.
 
     The loose bed's integrator (implicitfast, CG, elliptic) conserves the total
-    momentum of bus, wheel and bed to 3e-7 per second here (README, "Contacts";
+    momentum of bus, wheel and bed to 3e-7 per second here (docs/validation.md, "Contacts";
     measured 8.8e-8 /s at 10 ms, 1.7e-7 /s at 20 ms): 9e-6 over 30 s, in units
     of max(|h_bus| + |h_wheel| + |h_bed|) (|H| itself is 1.1e-3 N m s, the bus's
     3.7e-3 and the wheel's -2.5e-3 nearly cancelling).

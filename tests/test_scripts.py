@@ -66,7 +66,7 @@ def test_spin_profiles_quick_prints_json():
     assert all(case["error"] is None for case in by_profile.values())
     # The ramp caps the shove at 0.5 of the held centrifugal acceleration with the
     # flight software's nominal J_xx; loose grains that lag let the bus run up to
-    # ~20 % faster at first (README, "A regolith-safe spin-up"). The step shoves ~2x.
+    # ~20 % faster at first (docs/regolith.md, "A regolith-safe spin-up"). The step shoves ~2x.
     assert by_profile["ramp"]["spinup_tangential_to_centrifugal"] < 0.65
     assert by_profile["step"]["spinup_tangential_to_centrifugal"] > 3 * by_profile["ramp"][
         "spinup_tangential_to_centrifugal"]

@@ -320,12 +320,12 @@ def test_unstable_run_stops_with_the_time_and_keeps_finite_records():
 
 
 # --------------------------------------------------------------------------
-# The README's recipe for a finer step
+# The recipe for a finer step (docs/validation.md)
 # --------------------------------------------------------------------------
 
 
 def test_timestep_setting_is_the_step_taken_at_35_rpm():
-    # README ("Integrator and timestep"): "runs that need that phase to 1e-3 rad
+    # docs/validation.md ("Integrator and timestep"): "runs that need that phase to 1e-3 rad
     # per orbit set physics.timestep_s=0.0025". At 35 rpm on all axes the step
     # must then be 2.5 ms: 40 RK4 steps per 0.1 s control period. With the
     # rate-adaptive rule at its default 0.0635 rad per step the simulator takes
