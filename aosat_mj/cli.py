@@ -94,6 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--format", choices=("parquet", "npz"), default="parquet",
                      help="array file format (default parquet)")
     run.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also write a Rerun recording")
+    run.add_argument("--full-rate", action="store_true",
+                     help="write every recorded step (default: records at recording.output_period_s, 1 s, "
+                          "and the Rerun time series at most 20 000 points, 3D 2000 frames; every mode "
+                          "change kept; the summary is the same)")
     run.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     run.set_defaults(func=_cmd_run)
 
@@ -266,7 +270,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--rerun = {args.rerun!r} is not allowed: expected a FILE.rrd (not a folder)")
         recording.check_output_dir(Path(args.rerun).parent, f"--rerun {args.rerun!r}: its folder")
     out = recording.check_output_dir(args.out) if args.out else None
-    summary = fly(scenario, out_dir=out, rrd=args.rerun, records_format=args.format, progress=not args.quiet)
+    summary = fly(scenario, out_dir=out, rrd=args.rerun, records_format=args.format, progress=not args.quiet,
+                  full_rate=args.full_rate)
     if not args.quiet:
         print(_run_line(summary))
     if summary["error"]:

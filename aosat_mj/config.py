@@ -297,11 +297,17 @@ class DisturbancesSection:
 class RecordingSection:
     """What is kept of the run."""
 
-    decimation: int = 1  # keep every n-th control step
+    decimation: int = 1  # keep every n-th control step in memory: the summary and every output see these
+    # [s] the rows written to records.parquet / .npz: the first at or after each multiple, with
+    # every mode or eclipse change kept exactly; 0: every kept step. The summary is computed
+    # before, from every kept step, so it does not depend on this (--full-rate: 0).
+    output_period_s: float = 1.0
 
     def __post_init__(self):
         _require(1 <= self.decimation <= limits.MAX_DECIMATION, "recording.decimation", self.decimation,
                  "an integer in [1, 2^31]")
+        _within("recording.output_period_s", self.output_period_s, 0.0, limits.MAX_OUTPUT_PERIOD_S,
+                "s (0: every recorded step)")
 
 
 @dataclass(frozen=True)

@@ -66,6 +66,8 @@ MAX_LATTICE_CELLS = 2_000_000
 MAX_SOLVER_ITERATIONS = 10_000
 # [-] recording.decimation: a record kept every 2^31 control steps is already one in 7 years.
 MAX_DECIMATION = 2**31
+# [s] recording.output_period_s: a row a day is already fewer than any study keeps.
+MAX_OUTPUT_PERIOD_S = 86_400.0
 # [rad/s] physics.adaptive_reference_rate_rad_s: the rotation per step is this rate times
 # the timestep; below 1e-6 rad/s (a turn in 70 days) or above 1e4 rad/s (1e5 rpm) it
 # only asks for a step count the guard then cuts.

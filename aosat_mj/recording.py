@@ -243,7 +243,12 @@ def write_json(path: str | Path, document: Mapping, *, files: StagedFiles | None
 
 def write_parquet(path: str | Path, records: Mapping[str, np.ndarray],
                   metadata: Mapping[str, Mapping] | None = None, *, files: StagedFiles | None = None) -> None:
-    """Write the records as a Parquet table (zstd-compressed), atomically (or stage it in ``files``)."""
+    """Write the records as a Parquet table, atomically (or stage it in ``files``).
+
+    zstd, with the float columns byte-stream split (their exponent bytes
+    together, which zstd then finds alike): 29 % smaller than zstd alone on a
+    de-tumble's records, and written faster; lossless (docs/performance.md).
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -251,7 +256,10 @@ def write_parquet(path: str | Path, records: Mapping[str, np.ndarray],
     if metadata:
         table = table.replace_schema_metadata(
             {k: json.dumps(v, default=json_default) for k, v in metadata.items()})
-    _write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"), files)
+    floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+    others = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
+    _write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd", use_byte_stream_split=floats,
+                                            use_dictionary=others), files)
 
 
 def write_npz(path: str | Path, records: Mapping[str, np.ndarray], *, files: StagedFiles | None = None) -> None:

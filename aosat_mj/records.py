@@ -281,3 +281,44 @@ def derived_records(records: dict[str, np.ndarray], environment, wheel_max_speed
         "bed_gravity_direction_error_deg": angle_deg(centrifugal, ideal),
         "bed_tangential_accel_m_s2": np.linalg.norm(np.cross(omega_dot, rho), axis=1),
     }
+
+
+def output_rows(t_s: np.ndarray, period_s: float, keep: tuple[np.ndarray, ...] = ()) -> np.ndarray:
+    """The record rows an output keeps: the first at or after each multiple of ``period_s``.
+
+    Plus the first and last rows, each row in ``keep`` (arrays whose value
+    change at row k keeps rows k - 1 and k: the mode, the eclipse, so that
+    every transition is at its exact time). ``period_s`` <= 0 keeps every row.
+    Sorted, unique indices into ``t_s`` (n,) [s].
+    """
+    n = len(t_s)
+    if period_s <= 0.0 or n <= 2:
+        return np.arange(n)
+    bins = np.floor(t_s / period_s + 1e-9)  # t on the control grid: 1e-9 absorbs its rounding
+    rows = [np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]]), np.array([n - 1])]
+    for values in keep:
+        k = np.flatnonzero(values[1:] != values[:-1]) + 1
+        rows += [k - 1, k]
+    return np.unique(np.concatenate(rows))
+
+
+def thinned(records: dict[str, np.ndarray], period_s: float) -> dict[str, np.ndarray]:
+    """The records an output writes at ``period_s`` [s] (``output_rows``); the same dict if every row.
+
+    Mode and eclipse changes are kept exactly, and so is every row a particle
+    sample refers to, with ``particles_record_index`` renumbered to the kept rows.
+    """
+    t = records["t_s"]
+    index = records.get("particles_record_index")
+    keep = tuple(records[k] for k in ("mode", "eclipse") if k in records)
+    rows = output_rows(t, period_s, keep)
+    if index is not None and len(index):
+        rows = np.union1d(rows, index)
+    if len(rows) == len(t):
+        return records
+    n = len(t)
+    out = {k: (v[rows] if k not in PARTICLE_FIELDS and np.ndim(v) and len(v) == n else v)
+           for k, v in records.items()}
+    if index is not None and len(index):
+        out["particles_record_index"] = np.searchsorted(rows, index)
+    return out

@@ -14,6 +14,7 @@ from aosat_mj.records import FIELDS
 
 TIMELINE = "sim_time"  # duration timeline [s]
 MAX_FRAMES_3D = 2000  # default cap on the 3D frames (see write_rrd)
+MAX_SERIES_POINTS = 20_000  # default cap on the strided time-series points (see write_rrd)
 PRINCIPAL_AXIS_SCALE = 0.3  # principal-axis arrow / longest bus edge: 0.1 m on the 3U bus
 
 RED, GREEN, BLUE = (230, 57, 70), (56, 176, 0), (58, 110, 230)

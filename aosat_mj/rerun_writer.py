@@ -34,7 +34,8 @@ Entity tree
     world/body/sun            Arrows3D: Sun direction, empty (hidden) in eclipse
     world/body/nadir          Arrows3D: nadir direction
 
-Time series, one point per record (never decimated)::
+Time series, decimated to at most ``max_series_points`` points (see ``write_rrd``),
+every record where the mode or the eclipse changes kept, and the one before it::
 
     timeseries/rates/omega_bi, .../omega_bo      [rad/s], x y z
     timeseries/rates/coning_deg                  [deg], spin axis from body x
@@ -71,7 +72,7 @@ import rerun as rr
 
 from aosat_mj.recording import atomic_write
 from aosat_mj.rerun_style import (  # noqa: F401 (the helpers are re-exported for callers)
-    DISTURBANCE_SERIES, MAX_FRAMES_3D, MOMENTUM_SERIES, PRINCIPAL_AXES_STYLE, PRINCIPAL_AXIS_SCALE,
+    DISTURBANCE_SERIES, MAX_FRAMES_3D, MAX_SERIES_POINTS, MOMENTUM_SERIES, PRINCIPAL_AXES_STYLE, PRINCIPAL_AXIS_SCALE,
     RECORD_SHAPES, REGOLITH_RGB, TIMELINE, XYZ_COLORS, blueprint, decimation_indices, principal_axes_body,
     rotation_z_to_xyzw, speed_colors_rgb, wxyz_to_xyzw,
 )
@@ -122,25 +123,26 @@ def _time_column(t_ns: np.ndarray) -> rr.TimeColumn:
 class _Writer:
     """The stream, its two time columns and the entity paths written so far."""
 
-    def __init__(self, rec: rr.RecordingStream, t_s: np.ndarray, idx_3d: np.ndarray):
+    def __init__(self, rec: rr.RecordingStream, t_s: np.ndarray, idx_3d: np.ndarray, idx_series: np.ndarray):
         self.rec = rec
         # Rounded to whole nanoseconds here: rerun's own float conversion
         # truncates (0.3 s would become 299 999 999 ns).
         self.t_ns = np.round(t_s * 1e9).astype(np.int64)
-        self.time_all = _time_column(self.t_ns)
+        self.time_series = _time_column(self.t_ns[idx_series])
         self.time_3d = _time_column(self.t_ns[idx_3d])
         self.idx_3d = idx_3d
+        self.idx_series = idx_series
         self.paths: set[str] = set()
 
     def series(self, path: str, values: np.ndarray, names: Sequence[str],
                colors: Sequence[tuple[int, int, int]], *, step: bool = False) -> None:
-        """One Scalars point per record; shape (n,) or (n, len(names))."""
-        values = np.asarray(values, dtype=np.float64)
+        """One Scalars point per series record (``idx_series``); shape (n,) or (n, len(names))."""
+        values = np.asarray(values, dtype=np.float64)[self.idx_series]
         self.rec.log(path, rr.SeriesLines(
             names=list(names), colors=list(colors),
             interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None,
         ), static=True, strict=True)
-        self.rec.send_columns(path, indexes=[self.time_all],
+        self.rec.send_columns(path, indexes=[self.time_series],
                               columns=rr.Scalars.columns(scalars=values), strict=True)
         self.paths.add(path)
 
@@ -438,6 +440,21 @@ def _mode_name(k: int, mode_names: Sequence[str]) -> str:
     return mode_names[k] if 0 <= k < len(mode_names) else f"mode {k}"
 
 
+def series_indices(arrays: Mapping[str, np.ndarray], n: int, max_points: int) -> np.ndarray:
+    """The records the time series keep: strided (``decimation_indices``) and each step change.
+
+    A change of ``mode`` or ``eclipse`` at record k keeps records k - 1 and
+    k, so that a step-after series switches at its exact time.
+    """
+    keep = [decimation_indices(n, max_points)]
+    for key in ("mode", "eclipse"):
+        if key in arrays:
+            v = np.asarray(arrays[key])
+            k = np.flatnonzero(v[1:] != v[:-1]) + 1
+            keep += [k - 1, k]
+    return np.unique(np.concatenate(keep))
+
+
 def _log_mode(w: _Writer, mode, mode_names: Sequence[str]) -> None:
     mode = np.asarray(mode)
     if not (np.issubdtype(mode.dtype, np.integer) or np.issubdtype(mode.dtype, np.bool_)):
@@ -458,7 +475,8 @@ def _log_mode(w: _Writer, mode, mode_names: Sequence[str]) -> None:
 def write_rrd(path: str | os.PathLike, records: Mapping[str, np.ndarray],
               geometry: Mapping, *, application_id: str = "aosat-mj",
               recording_name: str | None = None,
-              max_frames_3d: int = MAX_FRAMES_3D) -> None:
+              max_frames_3d: int | None = MAX_FRAMES_3D,
+              max_series_points: int | None = MAX_SERIES_POINTS) -> None:
     """Write a Rerun recording of a run's records to ``path`` (.rrd), atomically.
 
     Written beside the target and renamed into place: an interrupted write never
@@ -466,19 +484,24 @@ def write_rrd(path: str | os.PathLike, records: Mapping[str, np.ndarray],
     ``rrd_writer``'s.
     """
     atomic_write(path, rrd_writer(records, geometry, application_id=application_id,
-                                  recording_name=recording_name, max_frames_3d=max_frames_3d))
+                                  recording_name=recording_name, max_frames_3d=max_frames_3d,
+                                  max_series_points=max_series_points))
 
 
 def rrd_writer(records: Mapping[str, np.ndarray], geometry: Mapping, *, application_id: str = "aosat-mj",
-               recording_name: str | None = None, max_frames_3d: int = MAX_FRAMES_3D):
+               recording_name: str | None = None, max_frames_3d: int | None = MAX_FRAMES_3D,
+               max_series_points: int | None = MAX_SERIES_POINTS):
     """A function ``write(path)`` that saves a Rerun recording of a run's records to ``path``.
 
     ``write_rrd`` calls it on a temporary file; ``aosat_mj.run`` stages it with
     the run's other outputs (``recording.StagedFiles``). The records are checked
     here, before anything is written.
 
-    Reads arrays only; no viewer is started. Time series get one point per
-    record. The 3D content (attitude transform, B / Sun / nadir arrows,
+    Reads arrays only; no viewer is started. Time series get every k-th
+    record, k = ceil(n / max_series_points), plus the last, plus every record
+    where the mode or the eclipse state changes and the one before it, so that
+    each transition is drawn at its exact time (the mode log has every change
+    in any case). The 3D content (attitude transform, B / Sun / nadir arrows,
     centres of mass, principal axes, particles) is decimated to every k-th record,
     k = ceil(n / max_frames_3d), plus the last record, so that the 3D part
     stays light (particles are n x P x 3) however long the run.
@@ -507,8 +530,13 @@ def rrd_writer(records: Mapping[str, np.ndarray], geometry: Mapping, *, applicat
         Rerun application id; the viewer keys its blueprints on it.
     recording_name : str, optional
         Name shown in the viewer.
-    max_frames_3d : int
-        Cap on the decimated 3D frames (one more for the last record).
+    max_frames_3d : int or None
+        Cap on the decimated 3D frames (one more for the last record); None:
+        every record.
+    max_series_points : int or None
+        Cap on the strided time-series points (the kept transitions come on
+        top); None: every record. The default, 20 000, is ten points per
+        pixel of a wide plot.
 
     Notes
     -----
@@ -533,7 +561,8 @@ def rrd_writer(records: Mapping[str, np.ndarray], geometry: Mapping, *, applicat
         try:
             if recording_name is not None:
                 rec.send_recording_name(recording_name)
-            w = _Writer(rec, arrays["t_s"].astype(float), decimation_indices(n, max_frames_3d))
+            w = _Writer(rec, arrays["t_s"].astype(float), decimation_indices(n, max_frames_3d or n),
+                        series_indices(arrays, n, max_series_points or n))
             _log_geometry(w, geometry, scale_m)
             _log_3d(w, arrays, geometry, scale_m)
             _log_series(w, arrays, mode_names)

@@ -33,6 +33,7 @@ from pathlib import Path
 from aosat_mj import recording
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.model import rerun_geometry
+from aosat_mj.records import thinned
 from aosat_mj.simulator import RunResult, Simulator
 
 RECORDS_FORMATS = ("parquet", "npz")
@@ -41,7 +42,7 @@ MANIFEST = "manifest.json"
 
 def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str | os.PathLike | None = None,
         *, records_path: str | os.PathLike | None = None, records_format: str = "parquet",
-        progress: bool = False, recording_name: str | None = None) -> dict:
+        progress: bool = False, recording_name: str | None = None, full_rate: bool = False) -> dict:
     """Fly ``scenario`` once and write what is asked for; the run's summary.
 
     Parameters
@@ -62,6 +63,12 @@ def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str |
         Show a progress bar on long runs.
     recording_name
         Name of the Rerun recording (default: the scenario's name and seed).
+    full_rate
+        Every recorded step in the records files (``recording.decimation``)
+        and in the Rerun recording, time series and 3D frames. By default the
+        records files keep a row per ``recording.output_period_s`` and the
+        recording what a viewer shows well (``aosat_mj.rerun_writer.rrd_writer``),
+        both with every mode change; the summary is the same either way.
 
     The outputs are written all or nothing (module docstring). A run that
     stops early (``summary["error"]`` set) still writes its records up to the
@@ -73,28 +80,30 @@ def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str |
     sim = Simulator(scenario)
     result = sim.run(progress=progress)
     write_outputs(sim, result, out_dir, rrd, records_path=records_path, records_format=records_format,
-                  recording_name=recording_name)
+                  recording_name=recording_name, full_rate=full_rate)
     return result.summary
 
 
 def write_outputs(sim: Simulator, result: RunResult, out_dir=None, rrd=None, *, records_path=None,
-                  records_format: str = "parquet", recording_name: str | None = None) -> None:
+                  records_format: str = "parquet", recording_name: str | None = None,
+                  full_rate: bool = False) -> None:
     """Write a flown run's records, scenario, summary and Rerun recording where asked, all or nothing."""
     scenario = sim.scenario
     with recording.StagedFiles() as files:
         if out_dir is not None:
             out = Path(out_dir)
-            _write_records(out / f"records.{records_format}", result, scenario, files)
+            _write_records(out / f"records.{records_format}", result, scenario, files, full_rate)
             recording.write_json(out / "scenario.json", scenario.to_dict(), files=files)
             recording.write_json(out / "summary.json", result.summary, files=files)
         if records_path is not None:
-            _write_records(Path(records_path), result, scenario, files)
+            _write_records(Path(records_path), result, scenario, files, full_rate)
         if rrd is not None:
             from aosat_mj.rerun_writer import rrd_writer
 
             name = recording_name or f"{scenario.scenario.name} seed {scenario.scenario.seed}"
+            caps = {"max_frames_3d": None, "max_series_points": None} if full_rate else {}
             files.stage(rrd, rrd_writer(result.records, {**rerun_geometry(sim.aosat), "mode_names": list(MODES)},
-                                        recording_name=name))
+                                        recording_name=name, **caps))
         if out_dir is None:
             files.commit()
             return
@@ -108,12 +117,15 @@ def write_outputs(sim: Simulator, result: RunResult, out_dir=None, rrd=None, *, 
             (out / name).unlink(missing_ok=True)
 
 
-def _write_records(path: Path, result: RunResult, scenario: Scenario, files: recording.StagedFiles) -> None:
+def _write_records(path: Path, result: RunResult, scenario: Scenario, files: recording.StagedFiles,
+                   full_rate: bool) -> None:
+    """The records at ``recording.output_period_s`` (every kept step if ``full_rate``)."""
+    records = result.records if full_rate else thinned(result.records, scenario.recording.output_period_s)
     if path.suffix == ".npz":
-        recording.write_npz(path, result.records, files=files)
+        recording.write_npz(path, records, files=files)
     else:
-        recording.write_parquet(path, result.records, {"summary": result.summary,
-                                                       "scenario": scenario.to_dict()}, files=files)
+        recording.write_parquet(path, records, {"summary": result.summary, "scenario": scenario.to_dict()},
+                                files=files)
 
 
 def run_id(scenario: Scenario) -> str:

@@ -51,14 +51,33 @@ def test_run_writes_records_summary_and_recording(tumble_run):
     assert proc.stdout.count("\n") == 1 and proc.stdout.startswith("tumble:")
 
     columns = recording.read_parquet(out / "records.parquet")
-    assert len(columns["t_s"]) == 201
-    np.testing.assert_allclose(columns["t_s"], 0.1 * np.arange(201), rtol=0, atol=1e-12)
+    # One row a second (recording.output_period_s), the summary from every 0.1 s step.
+    assert len(columns["t_s"]) == 21
+    np.testing.assert_allclose(columns["t_s"], np.arange(21.0), rtol=0, atol=1e-12)
     for name in ("q_bi_wxyz_w", "omega_bi_body_rad_s_x", "h_total_eci_nms_z", "euler321_bo_rad_y",
                  "inertia_body_kgm2_zz", "eclipse", "mode"):
         assert name in columns, name
     np.testing.assert_allclose(
         np.linalg.norm([columns[f"omega_bi_body_rad_s_{c}"][-1] for c in "xyz"]),
         summary["final_rate_rad_s"], rtol=1e-15)
+
+
+def test_full_rate_writes_every_step_and_the_same_summary(tumble_run, tmp_path):
+    # The summary is computed from every kept step before the outputs are thinned, so it
+    # is the same at both rates, bit for bit (timing aside); every mode change is kept.
+    _, out = tumble_run
+    full = tmp_path / "full"
+    proc = aosat_mj("run", "tumble", "--duration", 20, "--out", full, "--full-rate")
+    assert proc.returncode == 0, proc.stderr
+    columns = recording.read_parquet(full / "records.parquet")
+    np.testing.assert_allclose(columns["t_s"], 0.1 * np.arange(201), rtol=0, atol=1e-12)
+    thin = recording.read_parquet(out / "records.parquet")
+    rows = np.arange(0, 201, 10)
+    for name in ("q_bi_wxyz_w", "omega_bi_body_rad_s_x", "h_total_eci_nms_z"):
+        np.testing.assert_array_equal(thin[name], columns[name][rows])
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (out, full))
+    timing = {"wall_time_s", "real_time_factor"}
+    assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
 
 
 def test_run_recording_opens_with_rerun(tumble_run):

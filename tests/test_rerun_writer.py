@@ -188,7 +188,7 @@ def test_sun_arrow_is_empty_in_eclipse(full_rrd):
     assert records["eclipse"].any() and not records["eclipse"].all()
 
 
-def test_3d_is_decimated_but_series_are_not(tmp_path):
+def test_3d_is_decimated_and_short_series_are_not(tmp_path):
     records = spin_records()
     write_rrd(tmp_path / "dec.rrd", records, GEOMETRY, max_frames_3d=40)
     chunks = read_chunks(tmp_path / "dec.rrd")
@@ -203,6 +203,33 @@ def test_3d_is_decimated_but_series_are_not(tmp_path):
     assert all(len(frame) == P for frame in positions)
     times, _ = temporal_column(chunks, "timeseries/wheel/speed_rpm", "Scalars:scalars")
     assert len(times) == N
+
+
+def test_series_are_decimated_with_every_step_change_kept(tmp_path):
+    # 500 records at most 40 points: every 13th, the last, and at each change of the mode
+    # (records 200 and 400) or the eclipse the record before and the one at it, so that a
+    # step-after plot switches at the exact time; the values are the records' own.
+    records = spin_records(particles=False)
+    write_rrd(tmp_path / "s.rrd", records, GEOMETRY, max_series_points=40)
+    chunks = read_chunks(tmp_path / "s.rrd")
+    t_ns = np.round(records["t_s"] * 1e9).astype(np.int64)
+    changes = [k for key in ("mode", "eclipse") for k in np.flatnonzero(np.diff(records[key].astype(int))) + 1]
+    assert 200 in changes and 400 in changes and len(changes) > 2
+    kept = np.unique(np.r_[np.arange(0, N, 13), N - 1, [k - 1 for k in changes], changes])
+    for entity in ("timeseries/mode", "timeseries/wheel/speed_rpm", "timeseries/environment/eclipse"):
+        times, values = temporal_column(chunks, entity, "Scalars:scalars")
+        np.testing.assert_array_equal(times, t_ns[kept])
+    times, values = temporal_column(chunks, "timeseries/wheel/speed_rpm", "Scalars:scalars")
+    np.testing.assert_array_equal(np.concatenate(values), records["wheel_speed_rpm"][kept])
+    # The mode log is not decimated, and None keeps every record.
+    times, _ = temporal_column(chunks, "events/mode", "TextLog:text")
+    np.testing.assert_array_equal(times, t_ns[[0, 200, 400]])
+    write_rrd(tmp_path / "all.rrd", records, GEOMETRY, max_series_points=None, max_frames_3d=None)
+    chunks = read_chunks(tmp_path / "all.rrd")
+    for entity, column in (("timeseries/wheel/speed_rpm", "Scalars:scalars"),
+                           ("world/body", "Transform3D:quaternion")):
+        times, _ = temporal_column(chunks, entity, column)
+        np.testing.assert_array_equal(times, t_ns)
 
 
 def test_mode_changes_are_logged_with_names(full_rrd):
