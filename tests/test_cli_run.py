@@ -19,9 +19,9 @@ SUMMARY_KEYS = {"scenario", "seed", "duration_s", "final_rate_rad_s", "final_whe
                 "angular_momentum_drift_rel", "wall_time_s"}
 
 
-def aosat_mj(*args, cwd=None):
+def aosat_mj(*args, cwd=None, timeout=120):
     return subprocess.run([sys.executable, "-m", "aosat_mj", *map(str, args)],
-                          capture_output=True, text=True, timeout=120, cwd=cwd)
+                          capture_output=True, text=True, timeout=timeout, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
@@ -154,3 +154,19 @@ def test_malformed_scenario_file(tmp_path):
     line, out = _bad(tmp_path, path)
     assert "broken.toml" in line and "TOML" in line
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_quickstart_writes_at_most_50_mb_with_the_full_rate_summary(tmp_path):
+    # The README's quickstart (3 minutes for both runs): records, summary and recording
+    # in at most 50 MB (35 MB measured; 492 MB at full rate), with the same summary.
+    out, full = tmp_path / "out", tmp_path / "full"
+    for d, extra in ((out, ()), (full, ("--full-rate",))):
+        proc = aosat_mj("run", "detumble", "--out", d, "--rerun", d / "detumble.rrd", "--quiet", *extra,
+                        timeout=900)
+        assert proc.returncode == 0, proc.stderr
+    assert sum(p.stat().st_size for p in out.iterdir()) <= 50e6
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (out, full))
+    timing = {"wall_time_s", "real_time_factor"}
+    assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
+    assert a["final_mode"] == "nominal" and a["detumble_time_orbits"] < 6
