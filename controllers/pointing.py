@@ -24,6 +24,16 @@ than biased:
   above the rest threshold the mode manager hands over at (0.01 rad/s).
 - **Momentum management**: a magnetorquer torque -k_h J_w Omega about x
   keeps the wheel from accumulating what the disturbances give it.
+- **Yaw let go while the wheel winds up**: where the field lies near body z
+  (high magnetic latitude) the magnetorquers have no yaw authority, body x
+  can leave the orbit normal, and the pitch loop then takes the orbit's
+  rotation into the wheel, whose momentum stiffens roll and yaw against the
+  magnetorquers. Above ``yaw_release_speed_rpm`` of wheel speed the law
+  controls body z's direction only (the reduced attitude: the error is the
+  rotation taking body z to nadir, n x z scaled to the angle, its x part on
+  the wheel and its y part on the magnetorquers) and only damps the yaw rate;
+  below ``yaw_hold_speed_rpm`` it holds yaw again. Requirement 4 constrains z
+  alone, so nothing it asks for is given up.
 
 A momentum bias on the wheel (the classic design's gyroscopic stiffness) is
 not used: with per-axis roll and yaw PD laws the bias's gyroscopic coupling
@@ -48,8 +58,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from controllers.base import AD_NONE, ActuatorCommand, Navigation
-from controllers.checks import check_positive, given, store_floats, xyz, xyz4
+from controllers.base import AD_NONE, RAD_S_PER_RPM, ActuatorCommand, Navigation
+from controllers.checks import check_positive, given, reject, store_floats, xyz, xyz4
 
 _C45 = math.sqrt(0.5)  # cos 45 deg = sin 45 deg: q_TO = (c, 0, 0, c), +90 deg about o3
 
@@ -67,7 +77,11 @@ class PointingGains:
     off within 300 s and hold it to about 1 deg on the truth; they ask for
     more than the coils' ~1e-5 N m beyond about 6 deg, where the
     whole-vector scaling keeps the direction. k_h = 2e-3 1/s returns the
-    wheel's momentum in about 8 minutes where the field allows.
+    wheel's momentum in about 8 minutes where the field allows. Yaw is let
+    go above 1000 rpm and held again below 300 rpm: in the pointing Monte
+    Carlo every run that kept the wheel below 650 rpm met requirement 4, and
+    12 of the 13 that wound it past 2000 rpm met it with yaw let go
+    (docs/pointing.md).
     """
 
     wheel_kp: float = 3.2e-5  # [N m per rad] pitch, wheel
@@ -80,6 +94,8 @@ class PointingGains:
     max_slew_rate_rad_s: float = 4e-3
     # [kg m^2] the rotor's inertia the software assumes; None: from [flight].
     wheel_inertia_kgm2: float | None = None
+    yaw_release_speed_rpm: float = 1000.0  # [rpm] wheel speed above which yaw is let go
+    yaw_hold_speed_rpm: float = 300.0  # [rpm] ... and below which it is held again
 
     _section: ClassVar[str] = "pointing"
 
@@ -91,18 +107,23 @@ class PointingGains:
             check_positive(s, name, getattr(self, name), "a value > 0")
         if self.wheel_inertia_kgm2 is not None:
             check_positive(s, "wheel_inertia_kgm2", self.wheel_inertia_kgm2, "a moment > 0 kg m^2")
+        check_positive(s, "yaw_release_speed_rpm", self.yaw_release_speed_rpm, "a speed > 0 rpm")
+        if not 0.0 <= self.yaw_hold_speed_rpm <= self.yaw_release_speed_rpm:
+            reject(s, "yaw_hold_speed_rpm", self.yaw_hold_speed_rpm,
+                   f"a speed in [0, yaw_release_speed_rpm = {self.yaw_release_speed_rpm:g}] rpm")
         store_floats(self, ("wheel_kp", "wheel_kd", "kp", "kd", "momentum_gain_per_s", "max_slew_rate_rad_s",
-                            "wheel_inertia_kgm2"))
+                            "wheel_inertia_kgm2", "yaw_release_speed_rpm", "yaw_hold_speed_rpm"))
 
 
 class WheelPitchPointing:
     """Body z to nadir, body x along the orbit normal: pitch on the wheel (module docstring).
 
     Returns a desired magnetorquer torque (roll, yaw, momentum management)
-    and the wheel's torque on the bus (pitch). Stateless.
+    and the wheel's torque on the bus (pitch). Its one state is whether yaw
+    is let go (the wheel-speed hysteresis), ``yaw_free``.
     """
 
-    __slots__ = ("gains", "_kh", "_wheel_ratio", "_ratio", "_slew")
+    __slots__ = ("gains", "_kh", "_wheel_ratio", "_ratio", "_slew", "_release", "_hold", "yaw_free")
 
     def __init__(self, gains: PointingGains = PointingGains()):
         self.gains = gains
@@ -111,8 +132,15 @@ class WheelPitchPointing:
         self._wheel_ratio = gains.wheel_kp / gains.wheel_kd  # [1/s] rate reference per rad
         self._ratio = gains.kp / gains.kd
         self._slew = gains.max_slew_rate_rad_s
+        self._release = gains.yaw_release_speed_rpm * RAD_S_PER_RPM  # [rad/s]
+        self._hold = gains.yaw_hold_speed_rpm * RAD_S_PER_RPM
+        self.yaw_free = False
 
     def __call__(self, nav: Navigation, mode: str | None = None) -> ActuatorCommand:
+        speed = abs(nav.wheel_speed_rad_s)
+        self.yaw_free = speed >= self._hold if self.yaw_free else speed > self._release
+        if self.yaw_free:
+            return self._reduced(nav)
         g = self.gains
         qw, qx, qy, qz = xyz4(nav.q_bo_wxyz)
         # q_BT = q_TO* q_BO with q_TO = (c, 0, 0, c): a quarter turn about z.
@@ -129,6 +157,29 @@ class WheelPitchPointing:
         cy = min(max(-self._ratio * k * ey, -slew), slew)
         cz = min(max(-self._ratio * k * ez, -slew), slew)
         tau = np.array((-self._kh * nav.wheel_speed_rad_s, -g.kd * (ry - cy), -g.kd * (rz - cz)))
+        return ActuatorCommand(torque_body_nm=tau, wheel_torque_bus_nm=-g.wheel_kd * (rx - cx))
+
+    def _reduced(self, nav: Navigation) -> ActuatorCommand:
+        """Body z to nadir alone: the wheel on the error's x part, the coils on its y part, yaw rate damped."""
+        g = self.gains
+        qw, qx, qy, qz = xyz4(nav.q_bo_wxyz)
+        # Nadir o3 in body axes: the third row of R(q_BO), which takes B to O.
+        nx, ny, nz = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+        s = math.hypot(nx, ny)
+        angle = math.atan2(s, nz)  # [rad] from body z to nadir
+        if nav.status == AD_NONE:
+            ex = ey = 0.0
+        elif s > 0.0:  # the rotation about n x z / |n x z| by the angle, which takes z onto n
+            ex, ey = angle * ny / s, -angle * nx / s
+        else:  # on nadir, or exactly opposite it: turn about x
+            ex, ey = angle, 0.0
+        wx, wy, wz = xyz(nav.omega_body_rad_s)
+        ox, oy, oz = xyz(nav.omega_oi_body_rad_s)
+        rx, ry, rz = wx - ox, wy - oy, wz - oz  # omega_BO [rad/s]
+        slew = self._slew
+        cx = min(max(-self._wheel_ratio * ex, -slew), slew)
+        cy = min(max(-self._ratio * ey, -slew), slew)
+        tau = np.array((-self._kh * nav.wheel_speed_rad_s, -g.kd * (ry - cy), -g.kd * rz))
         return ActuatorCommand(torque_body_nm=tau, wheel_torque_bus_nm=-g.wheel_kd * (rx - cx))
 
     def __repr__(self) -> str:

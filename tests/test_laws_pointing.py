@@ -111,3 +111,64 @@ def test_a_large_error_is_slewed_at_the_rate_limit():
     # The same on roll: the magnetorquers' reference is clipped alike.
     cmd = law(readings(q=_turned((0, 1, 0), 1.0)))
     assert cmd.torque_body_nm[1] == pytest.approx(-GAINS.kd * slew, rel=1e-15)
+
+
+RPM = math.pi / 30.0
+
+
+def _at_wheel(nav, rpm):
+    return nav._replace(wheel_speed_rad_s=rpm * RPM)
+
+
+def test_above_the_release_speed_yaw_is_let_go_and_z_alone_is_pointed():
+    # A yaw error of 0.3 rad at rest: held below 1000 rpm (a yaw torque), let go above it:
+    # body z is on nadir, so the only command is the momentum management about x.
+    law = WheelPitchPointing(GAINS)
+    yawed = readings(q=_turned((0, 0, 1), 0.3))
+    assert abs(law(_at_wheel(yawed, 900.0)).torque_body_nm[2]) > 1e-6 and not law.yaw_free
+    cmd = law(_at_wheel(yawed, 1100.0))
+    assert law.yaw_free
+    k_h = GAINS.momentum_gain_per_s * GAINS.wheel_inertia_kgm2
+    np.testing.assert_allclose(cmd.torque_body_nm, (-k_h * 1100.0 * RPM, 0.0, 0.0), rtol=1e-12, atol=1e-20)
+    assert abs(cmd.wheel_torque_bus_nm) < 1e-18
+
+
+def test_the_reduced_error_by_hand():
+    # q_BO = rotation by theta about x: nadir in B is (0, sin theta, cos theta), the error
+    # theta about x, all on the wheel: -kp_w theta at rest (inside the slew clip).
+    law = WheelPitchPointing(GAINS)
+    law.yaw_free = True
+    theta = 0.05
+    nav = _at_wheel(readings(q=(math.cos(theta / 2), math.sin(theta / 2), 0.0, 0.0)), 500.0)
+    cmd = law(nav)
+    assert cmd.wheel_torque_bus_nm == pytest.approx(-GAINS.wheel_kp * theta, rel=1e-12)
+    assert abs(cmd.torque_body_nm[1]) < 1e-18 and abs(cmd.torque_body_nm[2]) < 1e-18
+    # About y instead: nadir (-sin theta, 0, cos theta), the error on the magnetorquers.
+    law.yaw_free = True
+    nav = _at_wheel(readings(q=(math.cos(theta / 2), 0.0, math.sin(theta / 2), 0.0)), 500.0)
+    cmd = law(nav)
+    assert cmd.torque_body_nm[1] == pytest.approx(-GAINS.kp * theta, rel=1e-12)
+    assert abs(cmd.wheel_torque_bus_nm) < 1e-18
+    # A yaw rate is damped, not steered: -kd (omega_z - omega_OI,z).
+    law.yaw_free = True
+    cmd = law(_at_wheel(readings(q=(1.0, 0.0, 0.0, 0.0), omega=(0.0, 0.0, 2e-3)), 500.0))
+    assert cmd.torque_body_nm[2] == pytest.approx(-GAINS.kd * 2e-3, rel=1e-12)
+
+
+def test_yaw_is_held_again_below_the_hold_speed():
+    law = WheelPitchPointing(GAINS)
+    nav = readings(q=ON_TARGET)
+    for rpm, free in ((900.0, False), (1001.0, True), (500.0, True), (301.0, True), (299.0, False),
+                      (900.0, False), (-1001.0, True)):
+        law(_at_wheel(nav, rpm))
+        assert law.yaw_free is free, rpm
+
+
+@pytest.mark.parametrize("kwargs, says", [
+    ({"yaw_release_speed_rpm": 0.0}, "yaw_release_speed_rpm"),
+    ({"yaw_hold_speed_rpm": 1200.0}, "yaw_hold_speed_rpm = 1200.0 is not allowed"),
+    ({"yaw_hold_speed_rpm": -1.0}, "yaw_hold_speed_rpm"),
+])
+def test_bad_yaw_thresholds_are_refused(kwargs, says):
+    with pytest.raises(ValueError, match=says):
+        PointingGains(**kwargs)
