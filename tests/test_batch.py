@@ -25,6 +25,7 @@ from aosat_mj.batch import execution
 from aosat_mj.batch import flatten_summary, load_sweep, run_batch, run_one, run_seed, toml_literal
 from aosat_mj.cli import main
 from aosat_mj.flight_software import build_flight_software
+from aosat_mj.records import output_rows
 from batch_helpers import one_error_line, rerun_command, same, untimed
 
 def write_sweep(path: Path, text: str) -> Path:
@@ -191,10 +192,13 @@ duration_s = 2.0
     assert [r["status"] for r in rows] == ["ok", "ok", "diverged", "diverged"]
     assert all("rotation per step diverged" in r["error"] for r in rows[2:])
     assert rows[2]["grid.initial.omega_body_rpm[0]"] == 3000.0
-    # --save-records: every run's records, the diverged ones up to the divergence.
+    # --save-records: every run's records, the diverged ones up to the divergence, a row
+    # a second as `aosat-mj run` writes them (no mode or eclipse change in these 2 s).
     for r in rows:
-        records = pq.read_table(out / "runs" / f"run_{r['index']:06d}.parquet")
-        assert records.num_rows == r["out.n_records"] > 0
+        t_saved = pq.read_table(out / "runs" / f"run_{r['index']:06d}.parquet").column("t_s").to_numpy()
+        t_kept = 0.1 * np.arange(r["out.n_records"])
+        assert r["out.n_records"] > 0
+        np.testing.assert_allclose(t_saved, t_kept[output_rows(t_kept, 1.0)], rtol=0, atol=1e-9)
     # --save-rrd: a Rerun recording of every run, renamed into place whole (no partial left).
     assert sorted(p.name for p in (out / "runs").glob("*.rrd")) == [f"run_{i:06d}.rrd" for i in range(4)]
     assert not list((out / "runs").glob(".*.part"))
