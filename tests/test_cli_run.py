@@ -161,9 +161,8 @@ def test_the_quickstart_writes_at_most_50_mb_with_the_full_rate_summary(tmp_path
     # The README's quickstart (3 minutes for both runs): records, summary and recording
     # in at most 50 MB (35 MB measured; 492 MB at full rate), with the same summary.
     out, full = tmp_path / "out", tmp_path / "full"
-    for d, extra in ((out, ()), (full, ("--full-rate",))):
-        proc = aosat_mj("run", "detumble", "--out", d, "--rerun", d / "detumble.rrd", "--quiet", *extra,
-                        timeout=900)
+    for d, extra in ((out, ("--rerun", out / "detumble.rrd")), (full, ("--full-rate",))):
+        proc = aosat_mj("run", "detumble", "--out", d, "--quiet", *extra, timeout=900)
         assert proc.returncode == 0, proc.stderr
     assert sum(p.stat().st_size for p in out.iterdir()) <= 50e6
     a, b = (json.loads((d / "summary.json").read_text()) for d in (out, full))

@@ -131,7 +131,7 @@ def test_a_signal_during_the_renames_waits_until_they_are_done(tmp_path, monkeyp
     def replace_and_interrupt(src, dst):
         if not sent:
             sent.append(dst)
-            os.kill(os.getpid(), signal.SIGINT)  # held until the last rename
+            signal.raise_signal(signal.SIGINT)  # now, in this thread; held until the last rename
         return real(src, dst)
 
     monkeypatch.setattr(os, "replace", replace_and_interrupt)
