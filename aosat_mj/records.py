@@ -283,6 +283,17 @@ def derived_records(records: dict[str, np.ndarray], environment, wheel_max_speed
     }
 
 
+#: Records whose every change an output keeps at its exact step (``change_rows``).
+STEP_CHANGE_KEYS = ("mode", "eclipse")
+
+
+def change_rows(values: np.ndarray) -> np.ndarray:
+    """Rows k - 1 and k for each k where ``values`` (n,) changes, so that a step is kept exactly."""
+    values = np.asarray(values)
+    k = np.flatnonzero(values[1:] != values[:-1]) + 1
+    return np.concatenate([k - 1, k])
+
+
 def output_rows(t_s: np.ndarray, period_s: float, keep: tuple[np.ndarray, ...] = ()) -> np.ndarray:
     """The record rows an output keeps: the first at or after each multiple of ``period_s``.
 
@@ -296,9 +307,7 @@ def output_rows(t_s: np.ndarray, period_s: float, keep: tuple[np.ndarray, ...] =
         return np.arange(n)
     bins = np.floor(t_s / period_s + 1e-9)  # t on the control grid: 1e-9 absorbs its rounding
     rows = [np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]]), np.array([n - 1])]
-    for values in keep:
-        k = np.flatnonzero(values[1:] != values[:-1]) + 1
-        rows += [k - 1, k]
+    rows += [change_rows(values) for values in keep]
     return np.unique(np.concatenate(rows))
 
 
@@ -310,7 +319,7 @@ def thinned(records: dict[str, np.ndarray], period_s: float) -> dict[str, np.nda
     """
     t = records["t_s"]
     index = records.get("particles_record_index")
-    keep = tuple(records[k] for k in ("mode", "eclipse") if k in records)
+    keep = tuple(records[k] for k in STEP_CHANGE_KEYS if k in records)
     rows = output_rows(t, period_s, keep)
     if index is not None and len(index):
         rows = np.union1d(rows, index)

@@ -71,6 +71,7 @@ import numpy as np
 import rerun as rr
 
 from aosat_mj.recording import atomic_write
+from aosat_mj.records import STEP_CHANGE_KEYS, change_rows
 from aosat_mj.rerun_style import (  # noqa: F401 (the helpers are re-exported for callers)
     DISTURBANCE_SERIES, MAX_FRAMES_3D, MAX_SERIES_POINTS, MOMENTUM_SERIES, PRINCIPAL_AXES_STYLE, PRINCIPAL_AXIS_SCALE,
     RECORD_SHAPES, REGOLITH_RGB, TIMELINE, XYZ_COLORS, blueprint, decimation_indices, principal_axes_body,
@@ -447,11 +448,7 @@ def series_indices(arrays: Mapping[str, np.ndarray], n: int, max_points: int) ->
     k, so that a step-after series switches at its exact time.
     """
     keep = [decimation_indices(n, max_points)]
-    for key in ("mode", "eclipse"):
-        if key in arrays:
-            v = np.asarray(arrays[key])
-            k = np.flatnonzero(v[1:] != v[:-1]) + 1
-            keep += [k - 1, k]
+    keep += [change_rows(arrays[key]) for key in STEP_CHANGE_KEYS if key in arrays]
     return np.unique(np.concatenate(keep))
 
 

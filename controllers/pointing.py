@@ -141,27 +141,21 @@ class WheelPitchPointing:
         self.yaw_free = speed >= self._hold if self.yaw_free else speed > self._release
         if self.yaw_free:
             return self._reduced(nav)
-        g = self.gains
         qw, qx, qy, qz = xyz4(nav.q_bo_wxyz)
         # q_BT = q_TO* q_BO with q_TO = (c, 0, 0, c): a quarter turn about z.
         ew, ex, ey, ez = _C45 * (qw + qz), _C45 * (qx + qy), _C45 * (qy - qx), _C45 * (qz - qw)
         k = 2.0 if ew >= 0.0 else -2.0  # twice the vector part, the shorter rotation
         if nav.status == AD_NONE:
             k = 0.0
-        wx, wy, wz = xyz(nav.omega_body_rad_s)
-        ox, oy, oz = xyz(nav.omega_oi_body_rad_s)
-        rx, ry, rz = wx - ox, wy - oy, wz - oz  # omega_BT = omega_BO [rad/s]
         slew = self._slew
         # Rate references -(kp / kd) theta, clipped to the slew rate [rad/s].
         cx = min(max(-self._wheel_ratio * k * ex, -slew), slew)
         cy = min(max(-self._ratio * k * ey, -slew), slew)
         cz = min(max(-self._ratio * k * ez, -slew), slew)
-        tau = np.array((-self._kh * nav.wheel_speed_rad_s, -g.kd * (ry - cy), -g.kd * (rz - cz)))
-        return ActuatorCommand(torque_body_nm=tau, wheel_torque_bus_nm=-g.wheel_kd * (rx - cx))
+        return self._track(nav, cx, cy, cz)
 
     def _reduced(self, nav: Navigation) -> ActuatorCommand:
         """Body z to nadir alone: the wheel on the error's x part, the coils on its y part, yaw rate damped."""
-        g = self.gains
         qw, qx, qy, qz = xyz4(nav.q_bo_wxyz)
         # Nadir o3 in body axes: the third row of R(q_BO), which takes B to O.
         nx, ny, nz = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
@@ -173,13 +167,22 @@ class WheelPitchPointing:
             ex, ey = angle * ny / s, -angle * nx / s
         else:  # on nadir, or exactly opposite it: turn about x
             ex, ey = angle, 0.0
-        wx, wy, wz = xyz(nav.omega_body_rad_s)
-        ox, oy, oz = xyz(nav.omega_oi_body_rad_s)
-        rx, ry, rz = wx - ox, wy - oy, wz - oz  # omega_BO [rad/s]
         slew = self._slew
         cx = min(max(-self._wheel_ratio * ex, -slew), slew)
         cy = min(max(-self._ratio * ey, -slew), slew)
-        tau = np.array((-self._kh * nav.wheel_speed_rad_s, -g.kd * (ry - cy), -g.kd * rz))
+        return self._track(nav, cx, cy, 0.0)  # yaw: the rate damped toward zero
+
+    def _track(self, nav: Navigation, cx: float, cy: float, cz: float) -> ActuatorCommand:
+        """Rate tracking of the references (cx, cy, cz) [rad/s] of omega_BO, with momentum management.
+
+        Pitch on the wheel, -kd_w (omega_x - cx); roll and yaw on the
+        magnetorquers, -kd (omega - c); -k_h J_w Omega about x.
+        """
+        g = self.gains
+        wx, wy, wz = xyz(nav.omega_body_rad_s)
+        ox, oy, oz = xyz(nav.omega_oi_body_rad_s)
+        rx, ry, rz = wx - ox, wy - oy, wz - oz  # omega_BT = omega_BO [rad/s]
+        tau = np.array((-self._kh * nav.wheel_speed_rad_s, -g.kd * (ry - cy), -g.kd * (rz - cz)))
         return ActuatorCommand(torque_body_nm=tau, wheel_torque_bus_nm=-g.wheel_kd * (rx - cx))
 
     def __repr__(self) -> str:

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from aosat_mj import recording
+from batch_helpers import untimed
 
 SUMMARY_KEYS = {"scenario", "seed", "duration_s", "final_rate_rad_s", "final_wheel_speed_rpm",
                 "angular_momentum_drift_rel", "wall_time_s"}
@@ -76,8 +77,7 @@ def test_full_rate_writes_every_step_and_the_same_summary(tumble_run, tmp_path):
     for name in ("q_bi_wxyz_w", "omega_bi_body_rad_s_x", "h_total_eci_nms_z"):
         np.testing.assert_array_equal(thin[name], columns[name][rows])
     a, b = (json.loads((d / "summary.json").read_text()) for d in (out, full))
-    timing = {"wall_time_s", "real_time_factor"}
-    assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
+    assert untimed(a) == untimed(b)
 
 
 def test_run_recording_opens_with_rerun(tumble_run):
@@ -166,6 +166,5 @@ def test_the_quickstart_writes_at_most_50_mb_with_the_full_rate_summary(tmp_path
         assert proc.returncode == 0, proc.stderr
     assert sum(p.stat().st_size for p in out.iterdir()) <= 50e6
     a, b = (json.loads((d / "summary.json").read_text()) for d in (out, full))
-    timing = {"wall_time_s", "real_time_factor"}
-    assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
+    assert untimed(a) == untimed(b)
     assert a["final_mode"] == "nominal" and a["detumble_time_orbits"] < 6
