@@ -120,9 +120,7 @@ def gravity_gradient_per_body(r_cm_eci_m, x_world_m, x_cm_world_m, mass_kg, iner
     radius = math.sqrt(r @ r)
     r_hat = r / radius
     k = MU_EARTH_M3_S2 / radius**3  # [1/s^2] n^2 on a circular orbit
-    rho = x - np.asarray(x_cm_world_m, dtype=float)
-    along = rho @ r_hat  # (N,) R_hat . rho_k
-    force = (-k * mass)[:, None] * (rho - 3.0 * along[:, None] * r_hat)
+    force = tidal_forces_n(r, mass[:, None] * (x - np.asarray(x_cm_world_m, dtype=float)))
     i_r_hat = inertia @ r_hat  # (N, 3)
     # R_hat x (I_k R_hat), written out: np.cross checks and broadcasts more than needed.
     ux, uy, uz = r_hat
@@ -132,6 +130,19 @@ def gravity_gradient_per_body(r_cm_eci_m, x_world_m, x_cm_world_m, mass_kg, iner
     torque[:, 2] = ux * i_r_hat[:, 1] - uy * i_r_hat[:, 0]
     torque *= 3.0 * k
     return force, torque
+
+
+def tidal_forces_n(r_cm_eci_m: np.ndarray, mass_rho_m: np.ndarray) -> np.ndarray:
+    """Tidal force on masses m_k at offsets rho_k from the system centre of mass [N], (N, 3).
+
+    F_k = -(mu / |R|^3) (m_k rho_k - 3 (R_hat . m_k rho_k) R_hat), the force of
+    ``gravity_gradient_per_body``, given ``mass_rho_m`` = m_k rho_k (N, 3) [kg m] in
+    the axes of ``r_cm_eci_m`` (3,) [m], the orbit position of the centre of mass.
+    """
+    radius2 = float(r_cm_eci_m @ r_cm_eci_m)
+    k = MU_EARTH_M3_S2 / (radius2 * math.sqrt(radius2))  # [1/s^2] n^2 on a circular orbit
+    along = mass_rho_m @ (r_cm_eci_m / radius2)  # (N,) (R . m rho) / |R|^2
+    return -k * (mass_rho_m - 3.0 * along[:, None] * r_cm_eci_m)
 
 
 def gravity_gradient_torque_rigid_nm(r_eci_m, inertia_eci_kgm2) -> np.ndarray:

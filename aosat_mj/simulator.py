@@ -40,11 +40,12 @@ from aosat_mj.health import (
     MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, check_contained, check_stable,
     check_step_rotation,
 )
-from aosat_mj.ledger import LooseLedger, MassState, RigidLedger
+from aosat_mj.ledger import RigidLedger
+from aosat_mj.loose_ledger import LooseLedger
 from aosat_mj.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
 from aosat_mj.oracle import TruthNavigator
 from aosat_mj.orbit_environment import OrbitEnvironment
-from aosat_mj.rotations import cross3, cross_rows, quat_conj_mul_wxyz
+from aosat_mj.rotations import cross3, quat_conj_mul_wxyz
 from aosat_mj.sensors import SensorSuite
 from aosat_mj.state import free_joint_adr, initial_motion, release, set_rigid_motion
 from aosat_mj.summary import FlightLog, run_summary
@@ -103,7 +104,7 @@ class _Step:
     """One control step's state, passed between the loop's stages (one instance, reused)."""
 
     __slots__ = ("k", "t", "row", "rot_bi", "rot_ib", "com_body", "omega_body", "wheel_speed", "q_bi",
-                 "b_eci", "b_body", "sun_body", "eclipse", "r_eci", "mass", "omega_world", "rotor_angle", "readings",
+                 "b_eci", "b_body", "sun_body", "eclipse", "r_eci", "omega_world", "rotor_angle", "readings",
                  "dipole", "tau_mtq", "motor", "friction", "torques", "tau_couple", "rate")
 
 
@@ -190,7 +191,7 @@ class Simulator:
         m.actuator_ctrlrange[aosat.wheel_actuator_id] = (-self.wheel.max_torque_nm, self.wheel.max_torque_nm)
         self.coils = MagnetorquerCoils(m, aosat.bus_body_id)
         self._rigid = aosat.n_particles == 0
-        self.loose_ledger = None if self._rigid else LooseLedger(m, aosat, self.control_period_s)
+        self.loose_ledger = None if self._rigid else LooseLedger(m, aosat, self.data, self.control_period_s)
         self._mass = self.loose_ledger.mass if self.loose_ledger else None
         # Rate-adaptive steps only for a rigid spacecraft: contacts need their fixed step.
         self._adaptive = self._rigid and self.scenario.physics.adaptive_step
@@ -202,13 +203,12 @@ class Simulator:
         """Attitude and rates of the scenario, with the system centre of mass at rest at the origin."""
         env = {name: values[0] for name, values in self.environment.at_times(np.zeros(1)).items()}
         rot_bi, omega_body = initial_motion(self.scenario, env["rot_oi"], env["omega_oi_eci_rad_s"])
-        mass = self._mass or MassState(self.model, self.aosat)
         set_rigid_motion(self.model, self.data, self.aosat, rot_bi, omega_body,
-                         self.scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM, mass)
+                         self.scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM)
 
     def _release(self, t_s: float) -> None:
         """Let the stowed block go as the loose bed, the total angular momentum kept exactly."""
-        old = (self.model, self.data, self.aosat, MassState(self.model, self.aosat))
+        old = (self.model, self.data, self.aosat)
         dipole, b = self._held_dipole
         self._bind_model(self._release_aosat)
         change = release(*old, self.rigid_ledger.inertia_body_kgm2, self.rigid_ledger.rotor_axial_kgm2,
@@ -288,6 +288,8 @@ class Simulator:
 
     def _finish(self, rec, n_written, particles, log) -> RunResult:
         """Trim the records, add the rigid ledger and the derived records, and summarise."""
+        if self.loose_ledger is not None:
+            self.loose_ledger.flush(rec)
         records = {name: values[:n_written] for name, values in rec.items()}
         records.update(particles.arrays())
         # The rigid part of the run (all of it, or up to a release) has its ledger computed now.
@@ -344,8 +346,8 @@ class Simulator:
             self._record(s, rec, i_rec)
         tau_ext_world = self._external_torque_world(s)
         if not self._rigid and apply:
-            self.loose_ledger.hold(self.data, s.mass, s.motor + s.friction, s.rotor_angle, s.wheel_speed,
-                                   tau_ext_world, s.omega_world)
+            self.loose_ledger.hold(s.motor + s.friction, s.rotor_angle, s.wheel_speed, tau_ext_world,
+                                   s.omega_world)
         return tau_ext_world
 
     def _check_health(self, k: int, last: bool) -> None:
@@ -362,7 +364,7 @@ class Simulator:
         if self._rigid:
             h, parts = self.rigid_ledger.momentum_eci_nms(s.rot_bi, s.omega_body, s.wheel_speed)
         else:
-            h, parts, dissipated, energy = self.loose_ledger.books(self.data, s.mass)
+            h, parts, dissipated, energy = self.loose_ledger.books()
             if dissipated is not None:
                 self.books.check_energy(s.t, dissipated, energy)
         self.books.check_momentum(s.t, h, self._impulse_eci_nms, parts)
@@ -376,21 +378,18 @@ class Simulator:
         m, d, a = self.model, self.data, self.aosat
         s.row = self.environment.index(k)
         mujoco.mj_kinematics(m, d)
-        if not self._rigid:  # the ledger needs centre-of-mass quantities and body velocities too
-            mujoco.mj_comPos(m, d)
-            mujoco.mj_comVel(m, d)
         s.rot_bi = d.xmat[a.bus_body_id].reshape(3, 3)
         s.rot_ib = s.rot_bi.T
         if self._rigid:
             s.com_body = self.rigid_ledger.com_body_m
         else:
-            s.mass = self._mass.state(d)
-            s.com_body = s.rot_ib @ (s.mass[0] - d.xpos[a.bus_body_id])
+            self._mass.update()
+            s.com_body = self._mass.com_body_m
         s.omega_body = d.qvel[self._bus_dadr + 3:self._bus_dadr + 6].copy()
         s.wheel_speed = float(d.qvel[a.rotor_dof_id])
         if not self._rigid:
             s.omega_world = s.rot_bi @ s.omega_body
-            s.rotor_angle = self.loose_ledger.price_work(d, s.omega_world, s.wheel_speed)
+            s.rotor_angle = self.loose_ledger.price_work(s.omega_world, s.wheel_speed)
         rows, i = self.environment.rows, s.row
         s.b_eci = rows["b_eci_t"][i]
         s.b_body = s.rot_ib @ s.b_eci
@@ -439,22 +438,17 @@ class Simulator:
         d, a = self.data, self.aosat
         rows, i = self.environment.rows, s.row
         xfrc = d.xfrc_applied
-        if not self._rigid:  # a rigid model's wrench is on the bus alone, set whole below
-            xfrc[:] = 0.0
         if not self.scenario.disturbances.gravity_gradient:
             gg = ZERO3
+            if not self._rigid:
+                xfrc[a.bus_body_id] = 0.0
         elif self._rigid:
             # Rigid: the per-body wrenches would sum exactly to the rigid-body torque about
             # the centre of mass, and nothing else moves.
             gg = disturbances.gravity_gradient_torque_rigid_nm(s.rot_ib @ s.r_eci,
                                                                self.rigid_ledger.inertia_body_kgm2)
-        else:
-            x_cm, inertia_k, x_k = s.mass
-            force, torque = disturbances.gravity_gradient_per_body(s.r_eci, x_k, x_cm, self._mass.mass_kg,
-                                                                   inertia_k)
-            xfrc[self._mass.bodies, :3] = force
-            xfrc[self._mass.bodies, 3:] = torque
-            gg = s.rot_ib @ (torque.sum(axis=0) + cross_rows(x_k - x_cm, force).sum(axis=0))
+        else:  # each grain where it is, the rigid tree as one wrench on the bus
+            gg = self._mass.gravity_gradient(s.r_eci, xfrc)
         drag, srp, res = self.disturbances.couples_body_nm(
             s.rot_ib @ rows["v_rel_eci_m_s"][i], float(rows["density_kg_m3"][i]), s.sun_body, s.eclipse,
             s.b_body, s.com_body)
@@ -514,8 +508,8 @@ class Simulator:
         rec["gyro_bias_sigma3_rad_s"][i] = nav.bias_sigma3_rad_s
         rec["ad_status"][i] = nav.status
         rec["r_eci_m"][i] = s.r_eci
-        if not self._rigid:  # else the ledger is computed after the run (RigidLedger.records)
-            self.loose_ledger.record(rec, i, self.data, s.mass, s.rot_ib, s.com_body)
+        if not self._rigid:  # its ledger in blocks (a rigid one's after the run, RigidLedger.records)
+            self.loose_ledger.keep(rec, i)
 
     def _external_torque_world(self, s: _Step) -> np.ndarray:
         """The external torque on the system over the period, world axes [N m], for the impulse."""

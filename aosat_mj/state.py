@@ -13,8 +13,8 @@ import numpy as np
 
 from aosat_mj.config import Scenario
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.ledger import MassState
-from aosat_mj.model import AosatModel, parallel_axis_kgm2
+from aosat_mj.loose_ledger import LooseMass
+from aosat_mj.model import AosatModel
 from aosat_mj.rotations import matrix_from_euler321, matrix_to_quat_wxyz
 
 
@@ -24,14 +24,19 @@ def free_joint_adr(model: mujoco.MjModel, body_id: int) -> tuple[int, int]:
     return int(model.jnt_qposadr[jnt]), int(model.jnt_dofadr[jnt])
 
 
+def system_com_world_m(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """The centre of mass of every body but the world, world frame (3,) [m] (needs ``mj_kinematics``)."""
+    mass = model.body_mass[1:]
+    return mass @ data.xipos[1:] / float(mass.sum())
+
+
 def set_rigid_motion(model: mujoco.MjModel, data: mujoco.MjData, aosat: AosatModel,
-                     rot_bi: np.ndarray, omega_body_rad_s: np.ndarray, wheel_speed_rad_s: float,
-                     mass: MassState) -> None:
+                     rot_bi: np.ndarray, omega_body_rad_s: np.ndarray, wheel_speed_rad_s: float) -> None:
     """Put the bus at attitude ``rot_bi`` turning at ``omega_body_rad_s`` about the system
     centre of mass, which rests at the origin; loose particles move rigidly with it."""
     mujoco.mj_resetData(model, data)
     mujoco.mj_kinematics(model, data)  # reference pose: bus at the origin, unrotated
-    com_ref = mass.mass_kg @ data.xipos[mass.bodies] / mass.mass_total_kg
+    com_ref = system_com_world_m(model, data)
     bus_qadr, bus_dadr = free_joint_adr(model, aosat.bus_body_id)
     q_bi = matrix_to_quat_wxyz(rot_bi)
     data.qpos[bus_qadr:bus_qadr + 3] = -rot_bi @ com_ref
@@ -63,8 +68,8 @@ def initial_motion(scenario: Scenario, rot_oi: np.ndarray,
 
 
 def release(old_model: mujoco.MjModel, old_data: mujoco.MjData, old_aosat: AosatModel,
-            old_mass: MassState, inertia_body_kgm2: np.ndarray, rotor_axial_kgm2: float,
-            model: mujoco.MjModel, data: mujoco.MjData, aosat: AosatModel, mass: MassState) -> float:
+            inertia_body_kgm2: np.ndarray, rotor_axial_kgm2: float,
+            model: mujoco.MjModel, data: mujoco.MjData, aosat: AosatModel, mass: LooseMass) -> float:
     """Turn the stowed block into the loose bed, moving with the bus as one rigid body.
 
     ``old_*`` is the rigid spacecraft (constant body-axes inertia
@@ -79,7 +84,7 @@ def release(old_model: mujoco.MjModel, old_data: mujoco.MjData, old_aosat: Aosat
     mujoco.mj_forward(old_model, old_data)
     rot = old_data.xmat[old_aosat.bus_body_id].reshape(3, 3).copy()
     x_bus = old_data.xpos[old_aosat.bus_body_id].copy()
-    x_cm_old, _, _ = old_mass.state(old_data)
+    x_cm_old = system_com_world_m(old_model, old_data)
     bus_qadr, bus_dadr = free_joint_adr(old_model, old_aosat.bus_body_id)
     omega_body = old_data.qvel[bus_dadr + 3:bus_dadr + 6].copy()
     spin = float(old_data.qvel[old_aosat.rotor_dof_id])
@@ -99,13 +104,14 @@ def release(old_model: mujoco.MjModel, old_data: mujoco.MjData, old_aosat: Aosat
         d.qpos[qadr:qadr + 3] = d.qpos[bus_qadr:bus_qadr + 3] + rot @ m.body_pos[body]
         d.qpos[qadr + 3:qadr + 7] = q_bi
     mujoco.mj_kinematics(m, d)
-    shift = mass.state(d)[0].copy()
+    mass.update()
+    shift = mass.x_cm_world_m
     for body in (a.bus_body_id, *a.particle_body_ids):
         qadr, _ = free_joint_adr(m, body)
         d.qpos[qadr:qadr + 3] -= shift
     mujoco.mj_kinematics(m, d)
-    x_cm, inertia_k, x_k = mass.state(d)
-    j_new = inertia_k.sum(axis=0) + parallel_axis_kgm2(mass.mass_kg, x_k - x_cm)
+    mass.update()
+    x_cm, j_new = mass.x_cm_world_m, mass.inertia_world_kgm2()
     omega_world = np.linalg.solve(j_new, h_old - rot @ np.array([ja * spin, 0.0, 0.0]))
     omega_body_new = rot.T @ omega_world
     for body in (a.bus_body_id, *a.particle_body_ids):

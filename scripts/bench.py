@@ -17,9 +17,14 @@ Loose regolith, for each bed size in ``--particles``:
     minus the bus's momentum (as after a spin-up from rest), control at
     10 Hz, the default contacts (20 ms steps). The bed first settles for
     ``--settle`` simulated seconds (not timed); the timed run then starts
-    from that state, through the whole Simulator with the per-body ledger
+    from that state, through the whole Simulator with the bed's ledger
     recorded every control step;
 (d) the bare floor on the same compiled model from the same state.
+    (c) and (d) fly different contact histories (the bed is chaotic, and (c)
+    is controlled), so (c) is also split at its own physics stage: (c) over
+    its physics is the cost of the Python alone, its physics over (d) the
+    difference of the two histories and what the Python's use of the
+    caches costs MuJoCo.
 
 Batch runs:
 
@@ -109,6 +114,20 @@ def loose_hold_scenario(count: int, duration_s: float):
     return load_scenario("spin", overrides, duration_s=duration_s)
 
 
+def _time_physics(sim: Simulator) -> list[float]:
+    """Time ``sim``'s physics stage (its ``mj_step`` calls and the checks after them) as it flies:
+    the returned one-element list holds the seconds so far."""
+    total = [0.0]
+    step = sim._physics_step
+
+    def timed(k, warnings):
+        t0 = time.perf_counter()
+        step(k, warnings)
+        total[0] += time.perf_counter() - t0
+    sim._physics_step = timed
+    return total
+
+
 def bench_loose(count: int, settle_s: float, duration_s: float) -> dict:
     settle = Simulator(loose_hold_scenario(count, settle_s))
     settled = settle.run()
@@ -120,6 +139,7 @@ def bench_loose(count: int, settle_s: float, duration_s: float) -> dict:
     sim.data.qvel[:] = settle.data.qvel
     sim.data.qacc_warmstart[:] = settle.data.qacc_warmstart
     mujoco.mj_forward(sim.model, sim.data)
+    physics_c = _time_physics(sim)
     t0 = time.perf_counter()
     result = sim.run()
     wall_c = time.perf_counter() - t0
@@ -153,6 +173,11 @@ def bench_loose(count: int, settle_s: float, duration_s: float) -> dict:
         "d_real_time_factor": sim_s / wall_d,
         "ratio_c_over_d": wall_c / wall_d,
         "python_us_per_control_step": (wall_c - wall_d) / n_control * 1e6,
+        # (c) split at its own physics: (c) and (d) fly different contact histories, so
+        # (c)/(d) carries their difference; these two do not.
+        "c_physics_wall_s": physics_c[0],
+        "ratio_c_over_own_physics": wall_c / physics_c[0],
+        "ratio_c_physics_over_d": physics_c[0] / wall_d,
         "spin_rate_rpm_end": float(result.records["omega_bo_body_rad_s"][-1, 0] * 30 / np.pi),
         "final_mode": s["final_mode"],
     }

@@ -13,6 +13,8 @@ The figures are microseconds per control step. On a shared machine they move
 by tens of per cent between runs; compare stages within one run.
 
     python scripts/profile_step.py --scenario tumble --duration 600
+    python scripts/profile_step.py --particles 100 --duration 30
+    python scripts/profile_step.py --particles 100 --first-calls
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from collections import defaultdict
 
 from aosat_mj.config import load_scenario
 from aosat_mj.simulator import Simulator
+from bench import loose_hold_scenario
 
 STAGES = ("_begin_step", "_sense", "_actuate", "_disturb", "_apply", "_record",
           "_external_torque_world", "_check_health", "_physics_step")
@@ -66,8 +69,12 @@ def timed_simulator(scenario) -> tuple[Simulator, dict[str, float]]:
     return sim, totals
 
 
-def profile(scenario_name: str, duration_s: float) -> dict:
-    sim, totals = timed_simulator(load_scenario(scenario_name, duration_s=duration_s))
+def profile(scenario_name: str, duration_s: float, particles: int = 0) -> dict:
+    """Per-stage microseconds of a control step: of ``scenario_name``, or, with ``particles``,
+    of the loose-bed benchmark's 1 rpm hold (``bench.loose_hold_scenario``; bed not settled)."""
+    scenario = (loose_hold_scenario(particles, duration_s) if particles
+                else load_scenario(scenario_name, duration_s=duration_s))
+    sim, totals = timed_simulator(scenario)
     t0 = time.perf_counter()
     result = sim.run()
     wall = time.perf_counter() - t0
@@ -77,7 +84,7 @@ def profile(scenario_name: str, duration_s: float) -> dict:
     per_step["loop"] = round((wall - sum(totals.values())) / n * 1e6, 2)
     python_us = sum(v for k, v in per_step.items() if k != "physics_step")
     return {
-        "scenario": scenario_name,
+        "scenario": f"loose hold, {particles} grains" if particles else scenario_name,
         "simulated_s": result.summary["duration_s"],
         "control_steps": n,
         "us_per_control_step": per_step,
@@ -87,12 +94,60 @@ def profile(scenario_name: str, duration_s: float) -> dict:
     }
 
 
+# Calls timed by ``first_calls``: each is one call of a kind the control step makes.
+_PROBES = {
+    "empty Python call": lambda a, m, p: None,
+    "3-vector add": lambda a, m, p: a + a,
+    "3x3 times 3-vector": lambda a, m, p: m @ a,
+    "(N, 3) times 3x3": lambda a, m, p: p @ m,
+    "(N, 3) elementwise": lambda a, m, p: p * p,
+    "30 Python float products": lambda a, m, p: [1.1 * 2.2 for _ in range(30)],
+}
+
+
+def first_calls(particles: int, repeats: int = 100) -> dict:
+    """Microseconds of a call right after the loose hold's physics steps, and of the same call again.
+
+    After a control period of a loose bed's contact steps MuJoCo has filled the
+    core's caches with its own data, so the first call of each kind pays to fetch
+    its code and data again; the second, made at once, finds them there.
+    """
+    import mujoco
+    import numpy as np
+    sim = Simulator(loose_hold_scenario(particles, 2.0))
+    sim.run()  # a bed in contact
+    m, d, nstep = sim.model, sim.data, sim._nstep_next
+    a, mat, p = np.ones(3), np.eye(3), np.ones((particles, 3))
+    out = {}
+    for name, call in _PROBES.items():
+        first = again = 0.0
+        for _ in range(repeats):
+            mujoco.mj_step(m, d, nstep)
+            t0 = time.perf_counter()
+            call(a, mat, p)
+            t1 = time.perf_counter()
+            call(a, mat, p)
+            first, again = first + t1 - t0, again + time.perf_counter() - t1
+        out[name] = {"first_us": round(first / repeats * 1e6, 1), "again_us": round(again / repeats * 1e6, 1)}
+    return {"particles": particles, "after_physics_steps": nstep, "calls": out}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="tumble")
     parser.add_argument("--duration", type=float, default=600.0, help="simulated seconds (default 600)")
+    parser.add_argument("--particles", type=int, default=0,
+                        help="profile the loose-bed benchmark's hold with this many grains instead")
+    parser.add_argument("--first-calls", action="store_true",
+                        help="with --particles: time calls right after the physics steps, and again")
     args = parser.parse_args(argv)
-    print(json.dumps(profile(args.scenario, args.duration), indent=1))
+    if args.first_calls:
+        if args.particles <= 0:
+            parser.error("--first-calls needs --particles N (N > 0)")
+        report = first_calls(args.particles)
+    else:
+        report = profile(args.scenario, args.duration, args.particles)
+    print(json.dumps(report, indent=1))
     return 0
 
 

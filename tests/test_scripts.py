@@ -28,6 +28,9 @@ def test_bench_prints_json():
     # The settled-bed hold and its bare floor take the same physics steps on the same model.
     assert loose["particles"] == 20 and loose["physics_steps"] == round(2.0 / loose["contacts_timestep_s"])
     assert loose["final_mode"] == "spin" and loose["c_simulator_wall_s"] > 0 < loose["d_bare_mj_step_wall_s"]
+    # The physics stage is timed inside the timed run: a part of it.
+    assert 0 < loose["c_physics_wall_s"] < loose["c_simulator_wall_s"]
+    assert loose["ratio_c_over_own_physics"] > 1
 
 
 def test_profile_step_times_every_stage_and_changes_nothing():
@@ -49,6 +52,18 @@ def test_profile_step_times_every_stage_and_changes_nothing():
     plain = Simulator(scenario).run().records
     assert timed.keys() == plain.keys()
     assert all(np.array_equal(timed[k], plain[k], equal_nan=True) for k in plain)
+
+
+def test_profile_step_profiles_the_loose_hold_and_times_first_calls():
+    report = json.loads(run(str(SCRIPTS / "profile_step.py"), "--particles", "20", "--duration", "1").stdout)
+    assert report["scenario"] == "loose hold, 20 grains" and report["control_steps"] == 11
+    assert report["us_per_control_step"]["physics_step"] > 0
+    calls = json.loads(run(str(SCRIPTS / "profile_step.py"), "--particles", "20", "--first-calls").stdout)
+    assert calls["particles"] == 20 and calls["after_physics_steps"] == 10
+    assert all(c["first_us"] > 0 < c["again_us"] for c in calls["calls"].values())
+    bad = subprocess.run([sys.executable, str(SCRIPTS / "profile_step.py"), "--first-calls"],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--particles" in bad.stderr
 
 
 def test_repose_prints_json():

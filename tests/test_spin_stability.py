@@ -113,13 +113,13 @@ def test_no_particle_leaves_the_chamber(spin_runs, spin_rate_rpm):
 
 @pytest.mark.parametrize("spin_rate_rpm", SPIN_RATES_RPM)
 def test_regolith_ledger_matches_mujoco_and_its_parts_add_up(spin_runs, spin_rate_rpm):
-    """The per-body ledger against MuJoCo's own subtree_com / subtree_angmom.
+    """The ledger against MuJoCo's own subtree_com / subtree_angmom, at every momentum check.
 
-    Both sum the same ~105 bodies in float64, so they agree to rounding:
-    100 terms x 1e-16 x 0.15 m is 2e-15 m, and x |h| (4e-3 N m s) 4e-17 N m s;
-    1e-12 m and 1e-12 of the largest part's momentum leave room for any
-    summation order and catch any real modelling difference (a missed body,
-    a wrong frame), which is of order the parts themselves.
+    The ledger sums two rigid parts and 100 grains, MuJoCo its ~105 bodies, both
+    in float64, so they agree to rounding: 100 terms x 1e-16 x 0.15 m is 2e-15 m,
+    and x |h| (4e-3 N m s) 4e-17 N m s; 1e-12 m and 1e-12 of the largest part's
+    momentum leave room for any summation order and catch any real modelling
+    difference (a missed body, a wrong frame), which is of order the parts themselves.
     """
     run = spin_runs(spin_rate_rpm)
     rec, check = run.records, run.summary["ledger_vs_mujoco"]
