@@ -31,7 +31,7 @@ import numpy as np
 from aosat_mj import disturbances
 from aosat_mj.ledger import group_matrix
 from aosat_mj.model import AosatModel, parallel_axis_kgm2
-from aosat_mj.rotations import quat_to_matrix_wxyz
+from aosat_mj.rotations import cross3, cross_rows, quat_to_matrix_wxyz
 
 _EYE3 = np.eye(3)
 _ONES3 = np.ones(3)  # x @ _ONES3 sums the last axis of 3: faster than np.sum on strided stacks
@@ -161,23 +161,16 @@ class LooseMass:
         force = disturbances.tidal_forces_n(r_cm_eci_m, m_rho_parts).sum(axis=0)
         torque = rot @ disturbances.gravity_gradient_torque_rigid_nm(r_body, self._inertia_tree)
         xfrc_applied[lay.bus_body_id, :3] = force
-        xfrc_applied[lay.bus_body_id, 3:] = torque - np.cross(self._x_bus_com - self.x_cm_world_m, force)
+        xfrc_applied[lay.bus_body_id, 3:] = torque - cross3(self._x_bus_com - self.x_cm_world_m, force)
         return disturbances.gravity_gradient_torque_rigid_nm(r_body, self.inertia_body_kgm2)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis, written out (np.cross is several times slower on large stacks)."""
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
 
 
 def _rotate_by_quat(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """v turned by the unit quaternions q (scalar first), (..., 4) and (..., 3):
     v + 2 w (u x v) + 2 u x (u x v) with q = (w, u)."""
     u = q[..., 1:]
-    t = 2.0 * _cross(u, v)
-    return v + q[..., :1] * t + _cross(u, t)
+    t = 2.0 * cross_rows(u, v)
+    return v + q[..., :1] * t + cross_rows(u, t)
 
 
 def _axial(a: np.ndarray) -> np.ndarray:
@@ -207,7 +200,7 @@ def ledger_rows(lay: LooseLayout, qpos: np.ndarray, qvel: np.ndarray) -> dict[st
     arm_parts = np.einsum("bij,gj->bgi", rot, lay.part_com_body_m)  # (B, 2, 3) world
     omega_world = np.einsum("bij,bj->bi", rot, omega)
     x_parts = x_bus[:, None] + arm_parts
-    v_parts = v_bus[:, None] + _cross(omega_world[:, None], arm_parts)
+    v_parts = v_bus[:, None] + cross_rows(omega_world[:, None], arm_parts)
     x_cm = (m_parts @ x_parts + m_grains @ p) / mass
     v_cm = (m_parts @ v_parts + m_grains @ v) / mass
 
@@ -215,7 +208,7 @@ def ledger_rows(lay: LooseLayout, qpos: np.ndarray, qvel: np.ndarray) -> dict[st
     rho_parts = np.einsum("bji,bgj->bgi", rot, x_parts - x_cm[:, None])
     dv_parts = np.einsum("bji,bgj->bgi", rot, v_parts - v_cm[:, None])
     j_omega = np.einsum("gij,bj->bgi", lay.part_inertia_body_kgm2, omega)
-    h_parts = j_omega + m_parts[:, None] * _cross(rho_parts, dv_parts)
+    h_parts = j_omega + m_parts[:, None] * cross_rows(rho_parts, dv_parts)
     energy_parts = 0.5 * (np.einsum("bgi,bi->bg", j_omega, omega)
                           + m_parts * np.sum(dv_parts * dv_parts, axis=-1))
     spin, ia = qvel[:, lay.rotor_dof], lay.rotor_axial_kgm2
