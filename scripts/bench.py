@@ -15,16 +15,16 @@ Loose regolith, for each bed size in ``--particles``:
 (c) a 1 rpm hold with the bed settled: the ``spin`` scenario with the bed
     loose from t = 0, starting in spin mode at 1 rpm with the wheel holding
     minus the bus's momentum (as after a spin-up from rest), control at
-    10 Hz, the default contacts (20 ms steps). The bed first settles for
+    10 Hz, the default contacts (10 ms steps). The bed first settles for
     ``--settle`` simulated seconds (not timed); the timed run then starts
     from that state, through the whole Simulator with the bed's ledger
     recorded every control step;
-(d) the bare floor on the same compiled model from the same state.
-    (c) and (d) fly different contact histories (the bed is chaotic, and (c)
-    is controlled), so (c) is also split at its own physics stage: (c) over
-    its physics is the cost of the Python alone, its physics over (d) the
-    difference of the two histories and what the Python's use of the
-    caches costs MuJoCo.
+(d) the bare floor on the same compiled model from the same state;
+    ``--loose-repeats`` pairs of (c) and (d), their medians. (c) and (d) fly
+    different contact histories (the bed is chaotic, and (c) is controlled),
+    so (c) is also split at its own physics stage: (c) over its physics is
+    the cost of the Python alone; its physics over (d) is the difference of
+    the two histories and what the Python's use of the caches costs MuJoCo.
 
 Batch runs:
 
@@ -104,11 +104,13 @@ SPIN_RPM = 1.0
 
 
 def loose_hold_scenario(count: int, duration_s: float):
-    """The settled-bed benchmark's scenario: a 1 rpm hold in spin mode, bed loose."""
+    """The settled-bed benchmark's scenario: a 1 rpm hold in spin mode, ``count`` grains loose
+    (0: the regolith stowed)."""
     # The wheel holds minus the bus's momentum, as after a spin-up from rest:
     # J_xx omega = J_a Omega with the stowed J_xx (the loose bed differs by < 1 %).
     wheel_rpm = -AOSAT1_J_XX_KGM2 * SPIN_RPM / build_model().wheel_inertia_kgm2
-    overrides = ['regolith.state="loose"', f"regolith.count={count}", 'initial.mode="spin"',
+    bed = ['regolith.state="loose"', f"regolith.count={count}"] if count > 0 else []
+    overrides = [*bed, 'initial.mode="spin"',
                  'initial.rate_frame="orbit"', f"initial.omega_body_rpm=[{SPIN_RPM}, 0.0, 0.0]",
                  f"initial.wheel_speed_rpm={wheel_rpm:.3f}", "controller.type=acs"]
     return load_scenario("spin", overrides, duration_s=duration_s)
@@ -128,16 +130,13 @@ def _time_physics(sim: Simulator) -> list[float]:
     return total
 
 
-def bench_loose(count: int, settle_s: float, duration_s: float) -> dict:
-    settle = Simulator(loose_hold_scenario(count, settle_s))
-    settled = settle.run()
-    if settled.error:
-        raise SystemExit(f"settling {count} particles failed: {settled.error}")
+def _loose_pair(settled: mujoco.MjData, count: int, duration_s: float) -> dict:
+    """One (c) and its (d), from the settled state."""
     sim = Simulator(loose_hold_scenario(count, duration_s))
     # Start from the settled state (the world origin stays at the system centre of mass).
-    sim.data.qpos[:] = settle.data.qpos
-    sim.data.qvel[:] = settle.data.qvel
-    sim.data.qacc_warmstart[:] = settle.data.qacc_warmstart
+    sim.data.qpos[:] = settled.qpos
+    sim.data.qvel[:] = settled.qvel
+    sim.data.qacc_warmstart[:] = settled.qacc_warmstart
     mujoco.mj_forward(sim.model, sim.data)
     physics_c = _time_physics(sim)
     t0 = time.perf_counter()
@@ -148,37 +147,56 @@ def bench_loose(count: int, settle_s: float, duration_s: float) -> dict:
     n_control = result.summary["n_records"] - 1
     nstep = result.summary["physics_steps"] // n_control
 
-    model = sim.model
-    data = mujoco.MjData(model)
-    data.qpos[:] = settle.data.qpos
-    data.qvel[:] = settle.data.qvel
-    data.qacc_warmstart[:] = settle.data.qacc_warmstart
+    data = mujoco.MjData(sim.model)
+    data.qpos[:] = settled.qpos
+    data.qvel[:] = settled.qvel
+    data.qacc_warmstart[:] = settled.qacc_warmstart
     t0 = time.perf_counter()
     for _ in range(n_control):
-        mujoco.mj_step(model, data, nstep)
+        mujoco.mj_step(sim.model, data, nstep)
     wall_d = time.perf_counter() - t0
-    sim_s = result.summary["duration_s"]
-    s = result.summary
+    return {"c_s": wall_c, "d_s": wall_d, "c_physics_s": physics_c[0], "n_control": n_control,
+            "contacts_at_end": int(sim.data.ncon), "summary": result.summary,
+            "spin_rate_rpm_end": float(result.records["omega_bo_body_rad_s"][-1, 0] * 30 / np.pi)}
+
+
+def bench_loose(count: int, settle_s: float, duration_s: float, repeats: int = 3) -> dict:
+    """(c) and (d) for ``count`` grains, ``repeats`` pairs one after the other; the medians."""
+    settle = Simulator(loose_hold_scenario(count, settle_s))
+    settled = settle.run()
+    if settled.error:
+        raise SystemExit(f"settling {count} particles failed: {settled.error}")
+    pairs = [_loose_pair(settle.data, count, duration_s) for _ in range(repeats)]
+
+    def median(values):
+        return float(np.median(values))
+    wall_c, wall_d = median([p["c_s"] for p in pairs]), median([p["d_s"] for p in pairs])
+    physics_c = median([p["c_physics_s"] for p in pairs])
+    s, n_control = pairs[0]["summary"], pairs[0]["n_control"]
+    sim_s = s["duration_s"]
     return {
         "particles": count,
         "settle_s": settle_s,
         "simulated_s": sim_s,
+        "repeats": repeats,
         "contacts_timestep_s": s["contacts_timestep_s"],
         "physics_steps": s["physics_steps"],
-        "contacts_at_end": int(sim.data.ncon),
+        "contacts_at_end": pairs[0]["contacts_at_end"],
         "c_simulator_wall_s": wall_c,
         "c_real_time_factor": sim_s / wall_c,
         "c_us_per_physics_step": wall_c / s["physics_steps"] * 1e6,
         "d_bare_mj_step_wall_s": wall_d,
         "d_real_time_factor": sim_s / wall_d,
-        "ratio_c_over_d": wall_c / wall_d,
+        "ratio_c_over_d": median([p["c_s"] / p["d_s"] for p in pairs]),
+        "ratio_c_over_d_each": [p["c_s"] / p["d_s"] for p in pairs],
         "python_us_per_control_step": (wall_c - wall_d) / n_control * 1e6,
-        # (c) split at its own physics: (c) and (d) fly different contact histories, so
-        # (c)/(d) carries their difference; these two do not.
-        "c_physics_wall_s": physics_c[0],
-        "ratio_c_over_own_physics": wall_c / physics_c[0],
-        "ratio_c_physics_over_d": physics_c[0] / wall_d,
-        "spin_rate_rpm_end": float(result.records["omega_bo_body_rad_s"][-1, 0] * 30 / np.pi),
+        # (c) split at its own physics stage (MuJoCo's steps and the finiteness and
+        # containment checks after them): (c) and (d) fly different contact histories,
+        # so (c)/(d) carries their difference; these two do not.
+        "c_physics_wall_s": physics_c,
+        "ratio_c_over_own_physics": median([p["c_s"] / p["c_physics_s"] for p in pairs]),
+        "ratio_c_physics_over_d": median([p["c_physics_s"] / p["d_s"] for p in pairs]),
+        "spin_rate_rpm_end": pairs[0]["spin_rate_rpm_end"],
         "final_mode": s["final_mode"],
     }
 
@@ -267,6 +285,8 @@ def main(argv=None) -> int:
     parser.add_argument("--settle", type=float, default=20.0, help="bed settling time [s] (20)")
     parser.add_argument("--loose-s", type=float, default=60.0,
                         help="timed hold [s] for 300 particles, scaled by 300/N (60)")
+    parser.add_argument("--loose-repeats", type=int, default=3,
+                        help="(c), (d) pairs per bed size, their medians reported (3)")
     parser.add_argument("--batch-repeats", type=int, default=3,
                         help="interleaved 1- and 2-worker batches (3; 0 to skip)")
     args = parser.parse_args(argv)
@@ -274,8 +294,8 @@ def main(argv=None) -> int:
         "machine": {"python": sys.version.split()[0], "mujoco": mujoco.__version__,
                     "processor": platform.processor() or platform.machine()},
         "tumble": bench_tumble(args.orbits) if args.orbits > 0 else None,
-        "loose_hold_1rpm": [bench_loose(n, args.settle, max(2.0, args.loose_s * 300 / max(n, 300)))
-                            for n in args.particles],
+        "loose_hold_1rpm": [bench_loose(n, args.settle, max(2.0, args.loose_s * 300 / max(n, 300)),
+                                        max(1, args.loose_repeats)) for n in args.particles],
         "batch": bench_batch(args.batch_repeats) if args.batch_repeats > 0 else None,
     }
     print(json.dumps(report, indent=2))

@@ -15,6 +15,7 @@ by tens of per cent between runs; compare stages within one run.
     python scripts/profile_step.py --scenario tumble --duration 600
     python scripts/profile_step.py --particles 100 --duration 30
     python scripts/profile_step.py --particles 100 --first-calls
+    python scripts/profile_step.py --particles 0 --duration 30 --cold 100
 """
 
 from __future__ import annotations
@@ -69,12 +70,20 @@ def timed_simulator(scenario) -> tuple[Simulator, dict[str, float]]:
     return sim, totals
 
 
-def profile(scenario_name: str, duration_s: float, particles: int = 0) -> dict:
+def profile(scenario_name: str, duration_s: float, particles: int | None = None, cold: int = 0) -> dict:
     """Per-stage microseconds of a control step: of ``scenario_name``, or, with ``particles``,
-    of the loose-bed benchmark's 1 rpm hold (``bench.loose_hold_scenario``; bed not settled)."""
-    scenario = (loose_hold_scenario(particles, duration_s) if particles
-                else load_scenario(scenario_name, duration_s=duration_s))
+    of the loose-bed benchmark's 1 rpm hold with that many grains (``bench.loose_hold_scenario``;
+    bed not settled; 0: the regolith stowed).
+
+    ``cold`` > 0 steps a bed of that many grains (a model of its own) after each control
+    period, timed apart as "other_bed_physics": the run's Python then meets caches as cold
+    as a loose run's.
+    """
+    scenario = (load_scenario(scenario_name, duration_s=duration_s) if particles is None
+                else loose_hold_scenario(particles, duration_s))
     sim, totals = timed_simulator(scenario)
+    if cold > 0:
+        _step_another_bed(sim, cold, totals)
     t0 = time.perf_counter()
     result = sim.run()
     wall = time.perf_counter() - t0
@@ -82,9 +91,10 @@ def profile(scenario_name: str, duration_s: float, particles: int = 0) -> dict:
     per_step = {name: round(seconds / n * 1e6, 2) for name, seconds in
                 sorted(totals.items(), key=lambda item: -item[1])}
     per_step["loop"] = round((wall - sum(totals.values())) / n * 1e6, 2)
-    python_us = sum(v for k, v in per_step.items() if k != "physics_step")
+    python_us = sum(v for k, v in per_step.items() if k not in ("physics_step", "other_bed_physics"))
     return {
-        "scenario": f"loose hold, {particles} grains" if particles else scenario_name,
+        "scenario": scenario_name if particles is None else f"1 rpm hold, {particles} grains loose",
+        "cold_from_grains": cold,
         "simulated_s": result.summary["duration_s"],
         "control_steps": n,
         "us_per_control_step": per_step,
@@ -92,6 +102,22 @@ def profile(scenario_name: str, duration_s: float, particles: int = 0) -> dict:
         "physics_us_per_control_step": per_step["physics_step"],
         "ratio_whole_over_physics": round((python_us + per_step["physics_step"]) / per_step["physics_step"], 3),
     }
+
+
+def _step_another_bed(sim: Simulator, grains: int, totals: dict[str, float]) -> None:
+    """After each of ``sim``'s control periods, step a settled bed of ``grains`` for one period."""
+    import mujoco
+    bed = Simulator(loose_hold_scenario(grains, 2.0))
+    bed.run()
+    m, d, nstep = bed.model, bed.data, bed._nstep_next
+    physics = sim._physics_step
+
+    def step(k, warnings):
+        physics(k, warnings)
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, nstep)
+        totals["other_bed_physics"] += time.perf_counter() - t0
+    sim._physics_step = step
 
 
 # Calls timed by ``first_calls``: each is one call of a kind the control step makes.
@@ -136,17 +162,20 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="tumble")
     parser.add_argument("--duration", type=float, default=600.0, help="simulated seconds (default 600)")
-    parser.add_argument("--particles", type=int, default=0,
-                        help="profile the loose-bed benchmark's hold with this many grains instead")
+    parser.add_argument("--particles", type=int, default=None,
+                        help="profile the loose-bed benchmark's 1 rpm hold with this many grains instead "
+                             "(0: the regolith stowed)")
     parser.add_argument("--first-calls", action="store_true",
                         help="with --particles: time calls right after the physics steps, and again")
+    parser.add_argument("--cold", type=int, default=0, metavar="N",
+                        help="step an N-grain bed between control steps, to profile with cold caches")
     args = parser.parse_args(argv)
     if args.first_calls:
-        if args.particles <= 0:
+        if not args.particles or args.particles <= 0:
             parser.error("--first-calls needs --particles N (N > 0)")
         report = first_calls(args.particles)
     else:
-        report = profile(args.scenario, args.duration, args.particles)
+        report = profile(args.scenario, args.duration, args.particles, args.cold)
     print(json.dumps(report, indent=1))
     return 0
 

@@ -54,10 +54,13 @@ def test_profile_step_times_every_stage_and_changes_nothing():
     assert all(np.array_equal(timed[k], plain[k], equal_nan=True) for k in plain)
 
 
-def test_profile_step_profiles_the_loose_hold_and_times_first_calls():
+def test_profile_step_profiles_the_hold_cold_and_times_first_calls():
     report = json.loads(run(str(SCRIPTS / "profile_step.py"), "--particles", "20", "--duration", "1").stdout)
-    assert report["scenario"] == "loose hold, 20 grains" and report["control_steps"] == 11
+    assert report["scenario"] == "1 rpm hold, 20 grains loose" and report["control_steps"] == 11
     assert report["us_per_control_step"]["physics_step"] > 0
+    cold = json.loads(run(str(SCRIPTS / "profile_step.py"), "--particles", "0", "--duration", "1",
+                          "--cold", "20").stdout)
+    assert cold["cold_from_grains"] == 20 and cold["us_per_control_step"]["other_bed_physics"] > 0
     calls = json.loads(run(str(SCRIPTS / "profile_step.py"), "--particles", "20", "--first-calls").stdout)
     assert calls["particles"] == 20 and calls["after_physics_steps"] == 10
     assert all(c["first_us"] > 0 < c["again_us"] for c in calls["calls"].values())
