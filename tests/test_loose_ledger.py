@@ -35,18 +35,24 @@ def flown():
     return sim, result
 
 
+def every_body(model, data):
+    """Every body but the world: ids, masses, centres and inertias about them (world axes),
+    and the system centre of mass, from MuJoCo's kinematics (done)."""
+    bodies = np.arange(1, model.nbody)
+    mass = model.body_mass[bodies]
+    x = data.xipos[bodies]
+    rot = data.ximat[bodies].reshape(-1, 3, 3)
+    inertia = np.einsum("kij,kj,klj->kil", rot, model.body_inertia[bodies], rot)
+    return bodies, mass, x, inertia, mass @ x / mass.sum()
+
+
 def per_body(model, data, aosat):
     """Each part's momentum, energy and the whole's inertia and centres, summed over every body
     from MuJoCo's own state (the reference)."""
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)
     mujoco.mj_comVel(model, data)
-    bodies = np.arange(1, model.nbody)
-    mass = model.body_mass[bodies]
-    x = data.xipos[bodies]
-    x_cm = mass @ x / mass.sum()
-    rot = data.ximat[bodies].reshape(-1, 3, 3)
-    inertia = np.einsum("kij,kj,klj->kil", rot, model.body_inertia[bodies], rot)
+    bodies, mass, x, inertia, x_cm = every_body(model, data)
     omega, v = data.cvel[bodies, :3], data.cvel[bodies, 3:].copy()  # at each root's subtree centre
     v += cross_rows(omega, x - data.subtree_com[model.body_rootid[bodies]])
     v_cm = mass @ v / mass.sum()
@@ -110,12 +116,7 @@ def test_the_gravity_gradient_is_the_per_body_model(flown):
     xfrc = np.zeros((m.nbody, 6))
     tau_body = mass_state.gravity_gradient(r, xfrc)
 
-    bodies = np.arange(1, m.nbody)
-    mass = m.body_mass[bodies]
-    x = d.xipos[bodies]
-    x_cm = mass @ x / mass.sum()
-    rot = d.ximat[bodies].reshape(-1, 3, 3)
-    inertia = np.einsum("kij,kj,klj->kil", rot, m.body_inertia[bodies], rot)
+    bodies, mass, x, inertia, x_cm = every_body(m, d)
     force, torque = disturbances.gravity_gradient_per_body(r, x, x_cm, mass, inertia)
     grains = np.isin(bodies, a.particle_body_ids)
     f_scale = np.abs(force).max()
