@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from aosat_mj import limits
@@ -224,36 +223,3 @@ def pack_particles_body_m(radii_m: np.ndarray, chamber: Chamber, fill: str = "to
     margin = 0.25 * (cell - 2 * r_max)
     slack = 0.5 * cell - radii_m - margin
     return centres + rng.uniform(-1, 1, (n, 3)) * slack[:, None]
-
-
-def add_particles(spec: mujoco.MjSpec, bed: LooseRegolith, radii: np.ndarray,
-                   centres_body_m: np.ndarray) -> None:
-    """Add the grains to ``spec``'s world: one free sphere per radius [m] at each centre [m, B]."""
-    masses = particle_masses_kg(radii, bed.mass_kg)
-    for i, (r, m, c) in enumerate(zip(radii, masses, centres_body_m)):
-        # gravcomp 1: no weight in the magnetorquers' carrier field (models/aosat1.xml).
-        body = spec.worldbody.add_body(name=f"particle_{i:04d}", pos=c, gravcomp=1.0)
-        body.add_freejoint(name=f"particle_{i:04d}")
-        body.add_geom(
-            name=f"particle_{i:04d}",
-            type=mujoco.mjtGeom.mjGEOM_SPHERE,
-            size=[r, 0, 0],
-            mass=m,
-            contype=PARTICLE_CONTACT_BITS,
-            conaffinity=PARTICLE_CONTACT_BITS,
-            condim=bed.condim,
-            friction=bed.grain_friction(r),
-            solref=[bed.solref_timeconst_s, bed.dampratio],
-            rgba=[0.55, 0.42, 0.3, 1],
-        )
-
-
-def set_wall_friction(spec: mujoco.MjSpec, bed: LooseRegolith) -> None:
-    """The chamber walls' friction (the geoms the grains collide with, conaffinity 2).
-
-    MuJoCo takes the larger coefficient of two touching geoms, so walls at zero
-    leave the grain's own coefficients to the contact.
-    """
-    for geom in spec.geoms:
-        if geom.conaffinity & PARTICLE_CONTACT_BITS and not geom.contype & PARTICLE_CONTACT_BITS:
-            geom.friction = [bed.wall_friction, 0.0, 0.0]  # torsion and rolling: the grain's

@@ -40,6 +40,7 @@ import numpy as np
 
 from aosat_mj import constants, limits
 from aosat_mj.actuators import ReactionWheelParams
+from aosat_mj.bed import LooseRegolith, check_regolith_mass
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.flight_config import ControllerSection, FlightSection
@@ -220,27 +221,27 @@ class RegolithSection:
     are those of ``aosat_mj.bed.LooseRegolith``."""
 
     state: str = "stowed"  # "stowed", "lumped" or "loose"
-    mass_kg: float = 0.25  # [kg] Table 2
+    mass_kg: float = LooseRegolith.mass_kg  # [kg] Table 2
     # [m] body axes, for "lumped": where the point mass sits; by default the stowed
     # block's centroid (Table 2: z = +14 cm)
     position_body_m: tuple[float, float, float] = (0.0, 0.0, 0.14)
-    count: int = 200  # loose particles ("super-particles", docs/physics.md section 9)
-    radius_m: float | None = None  # [m] mean radius; none: from the grain density
-    radius_spread: float = 0.2  # [-] relative half-width of the radius distribution
-    grain_density_kg_m3: float = 3300.0  # [kg/m^3] ordinary chondrite
-    friction: float = 0.5  # [-]
-    solref_timeconst_s: float = 0.02  # [s] contact time constant, >= 2 contacts.timestep_s
-    solref_dampratio: float = 1.0  # [-]
-    restitution: float | None = None  # [-] overrides solref_dampratio
-    rolling_friction: float = 0.2  # [-] of the grain radius, calibrated to the angle of repose
-    torsional_friction: float = 0.2  # [-] of the grain radius
-    wall_friction: float = 0.0  # [-] the walls' sliding coefficient; 0: the grain's own
-    fill: str = "top"  # "top": where the stowed block was; "random"
+    # The loose bed's, with their units and sources in LooseRegolith.
+    count: int = LooseRegolith.count
+    radius_m: float | None = LooseRegolith.radius_m
+    radius_spread: float = LooseRegolith.radius_spread
+    grain_density_kg_m3: float = LooseRegolith.grain_density_kg_m3
+    friction: float = LooseRegolith.friction
+    solref_timeconst_s: float = LooseRegolith.solref_timeconst_s
+    solref_dampratio: float = LooseRegolith.solref_dampratio
+    restitution: float | None = LooseRegolith.restitution
+    rolling_friction: float = LooseRegolith.rolling_friction
+    torsional_friction: float = LooseRegolith.torsional_friction
+    wall_friction: float = LooseRegolith.wall_friction
+    fill: str = LooseRegolith.fill
 
     def __post_init__(self):
         _require(self.state in ("stowed", "lumped", "loose"), "regolith.state", self.state,
                  '"stowed", "lumped" or "loose"')
-        from aosat_mj.bed import check_regolith_mass
         from aosat_mj.model import _chamber_of, check_bed_fits
 
         check_regolith_mass(self.mass_kg)
@@ -253,10 +254,8 @@ class RegolithSection:
         # (for every seed: the lattice's capacity depends on the largest radius only).
         check_bed_fits(self.bed(seed=0))
 
-    def bed(self, seed: int):
+    def bed(self, seed: int) -> LooseRegolith:
         """The loose bed these parameters describe, seeded."""
-        from aosat_mj.bed import LooseRegolith
-
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                   if f.name not in ("state", "position_body_m")}
         return LooseRegolith(seed=seed, **fields)

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from aosat_mj.bed import (PARTICLE_CONTACT_BITS, LooseRegolith, add_particles, pack_particles_body_m,
-                          particle_radii_m, set_wall_friction)
+from aosat_mj.bed import PARTICLE_CONTACT_BITS, LooseRegolith, pack_particles_body_m, particle_radii_m
+from aosat_mj.bed_spec import add_particles, set_wall_friction
 from aosat_mj.config import ContactsSection
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.model import AosatModel, StowedRegolith, build_model, chamber_from_spec, load_spec, mass_properties

@@ -78,7 +78,7 @@ class LooseLayout:
                 and np.all(np.diff(dadr) == 6) and np.all(model.jnt_type[joints] == mujoco.mjtJoint.mjJNT_FREE)
                 and not np.any(model.body_ipos[grains])):
             raise ValueError("LooseLayout: the grains must be consecutive free bodies centred on their "
-                             "origins, as aosat_mj.bed.add_particles builds them")
+                             "origins, as aosat_mj.bed_spec.add_particles builds them")
         moments = model.body_inertia[grains]
         if np.ptp(moments, axis=1).max() > 1e-12 * moments.max():
             raise ValueError("LooseLayout: the grains must be spheres (isotropic inertia)")

@@ -29,9 +29,10 @@ from aosat_mj.errors import ConfigError
 from aosat_mj import limits
 from aosat_mj.resources import default_model_path
 from aosat_mj.bed import (
-    LATTICE_CLEARANCE, Chamber, LooseRegolith, check_regolith_mass, add_particles, lattice_cells,
-    pack_particles_body_m, particle_radii_m, set_wall_friction,
+    LATTICE_CLEARANCE, Chamber, LooseRegolith, check_regolith_mass, lattice_cells, pack_particles_body_m,
+    particle_radii_m,
 )
+from aosat_mj.bed_spec import add_particles, set_wall_friction
 
 
 # --------------------------------------------------------------------------
