@@ -71,9 +71,10 @@ def _per_face(value, n_faces: int):
 def gravity_gradient_per_body(r_cm_eci_m, x_world_m, x_cm_world_m, mass_kg, inertia_world_kgm2):
     """Tidal force and gravity-gradient torque on each body of a cluster.
 
-    Applied per body, so that a shifting mass (loose regolith) feels the
-    gradient where it is (docs/physics.md section 5). With R the orbit position of
-    the system centre of mass and rho_k = x_k - x_cm,
+    Per body, so that a shifting mass (loose regolith) feels the gradient where
+    it is (docs/physics.md section 5): the model a loose bed flies, one grain at a
+    time and the rigid tree summed (``aosat_mj.loose_ledger.LooseMass``). With R
+    the orbit position of the system centre of mass and rho_k = x_k - x_cm,
 
         F_k = -(mu m_k / |R|^3) (rho_k - 3 (R_hat . rho_k) R_hat)
         tau_k = 3 mu / |R|^3 (R_hat x I_k R_hat)
