@@ -183,9 +183,7 @@ def ledger_rows(lay: LooseLayout, qpos: np.ndarray, qvel: np.ndarray) -> dict[st
     here, over the B rows, and ``x_cm_world_m`` (B, 3) [m].
 
     Momenta about the system centre of mass [N m s, ECI]; energies of each part's
-    motion relative to it [J]. The rotor turns at Omega about body +x relative to
-    the bus: it adds I_a Omega x to its momentum and I_a Omega omega_x + I_a Omega^2 / 2
-    to its energy.
+    motion relative to it [J].
     """
     b, n = len(qpos), lay.n_grains
     bq, bd = lay.bus_qadr, lay.bus_dadr
@@ -194,7 +192,7 @@ def ledger_rows(lay: LooseLayout, qpos: np.ndarray, qvel: np.ndarray) -> dict[st
     x_bus, v_bus, omega = qpos[:, bq:bq + 3], qvel[:, bd:bd + 3], qvel[:, bd + 3:bd + 6]
     grains_q = qpos[:, lay.grain_qadr:lay.grain_qadr + 7 * n].reshape(b, n, 7)
     grains_v = qvel[:, lay.grain_dadr:lay.grain_dadr + 6 * n].reshape(b, n, 6)
-    p, v, w_local = grains_q[..., :3], grains_v[..., :3], grains_v[..., 3:]
+    p, v = grains_q[..., :3], grains_v[..., :3]
     m_parts, m_grains, mass = lay.part_mass_kg, lay.grain_mass_kg, lay.mass_total_kg
 
     arm_parts = np.einsum("bij,gj->bgi", rot, lay.part_com_body_m)  # (B, 2, 3) world
@@ -204,45 +202,54 @@ def ledger_rows(lay: LooseLayout, qpos: np.ndarray, qvel: np.ndarray) -> dict[st
     x_cm = (m_parts @ x_parts + m_grains @ p) / mass
     v_cm = (m_parts @ v_parts + m_grains @ v) / mass
 
-    # The parts, in body axes.
-    rho_parts = np.einsum("bji,bgj->bgi", rot, x_parts - x_cm[:, None])
-    dv_parts = np.einsum("bji,bgj->bgi", rot, v_parts - v_cm[:, None])
-    j_omega = np.einsum("gij,bj->bgi", lay.part_inertia_body_kgm2, omega)
-    h_parts = j_omega + m_parts[:, None] * cross_rows(rho_parts, dv_parts)
-    energy_parts = 0.5 * (np.einsum("bgi,bi->bg", j_omega, omega)
-                          + m_parts * np.sum(dv_parts * dv_parts, axis=-1))
-    spin, ia = qvel[:, lay.rotor_dof], lay.rotor_axial_kgm2
-    h_parts[:, 1, 0] += ia * spin
-    energy_parts[:, 1] += ia * spin * omega[:, 0] + 0.5 * ia * spin * spin
-    h_parts_world = np.einsum("bij,bgj->bgi", rot, h_parts)
-    rr = np.sum(rho_parts * rho_parts, axis=-1)  # (B, 2)
-    j_tree = (lay.part_inertia_body_kgm2.sum(axis=0)
-              + np.einsum("g,bg->b", m_parts, rr)[:, None, None] * _EYE3
-              - np.einsum("g,bgi,bgj->bij", m_parts, rho_parts, rho_parts))
-
-    # The grains, in world axes.
-    rho, dv = p - x_cm[:, None], v - v_cm[:, None]
-    mass_rho_t = (rho * m_grains[:, None]).transpose(0, 2, 1)  # (B, 3, N)
-    second = mass_rho_t @ rho  # (B, 3, 3) sum m rho rho^T
-    moment = lay.grain_moment_kgm2
-    h_bed = moment @ _rotate_by_quat(grains_q[..., 3:], w_local) + _axial(mass_rho_t @ dv)
-    energy_bed = 0.5 * (((w_local * w_local) @ _ONES3) @ moment + ((dv * dv) @ _ONES3) @ m_grains)
-    j_bed = ((np.trace(second, axis1=1, axis2=2) + moment.sum())[:, None, None] * _EYE3 - second)
-    j_bed_body = rot.transpose(0, 2, 1) @ j_bed @ rot
+    h_parts, energy_parts, j_tree = _parts(lay, rot, omega, qvel[:, lay.rotor_dof],
+                                           x_parts - x_cm[:, None], v_parts - v_cm[:, None])
+    h_bed, energy_bed, j_bed = _bed(lay, rot, p - x_cm[:, None], v - v_cm[:, None],
+                                    grains_q[..., 3:], grains_v[..., 3:])
     x_bed = m_grains @ p / m_grains.sum()
-
-    energy = energy_parts.sum(axis=1) + energy_bed
-    h_total = h_parts_world.sum(axis=1) + h_bed
     return {
         "x_cm_world_m": x_cm,
         "com_body_m": np.einsum("bji,bj->bi", rot, x_cm - x_bus),
         "regolith_com_body_m": np.einsum("bji,bj->bi", rot, x_bed - x_bus),
-        "inertia_body_kgm2": j_tree + j_bed_body,
-        "h_bus_eci_nms": h_parts_world[:, 0], "h_wheel_eci_nms": h_parts_world[:, 1],
-        "h_regolith_eci_nms": h_bed, "h_total_eci_nms": h_total,
-        "kinetic_energy_j": energy, "kinetic_energy_bus_j": energy_parts[:, 0],
+        "inertia_body_kgm2": j_tree + j_bed,
+        "h_bus_eci_nms": h_parts[:, 0], "h_wheel_eci_nms": h_parts[:, 1],
+        "h_regolith_eci_nms": h_bed, "h_total_eci_nms": h_parts.sum(axis=1) + h_bed,
+        "kinetic_energy_j": energy_parts.sum(axis=1) + energy_bed, "kinetic_energy_bus_j": energy_parts[:, 0],
         "kinetic_energy_wheel_j": energy_parts[:, 1], "kinetic_energy_regolith_j": energy_bed,
     }
+
+
+def _parts(lay: LooseLayout, rot, omega, spin, rho_world, dv_world):
+    """The bus's and the wheel's momenta (B, 2, 3) [N m s, world] and energies (B, 2) [J], and
+    the tree's inertia about x_cm (B, 3, 3) [kg m^2, B], from their centres' offsets and
+    velocities from the system's (B, 2, 3) [world], the body rate omega (B, 3) [rad/s, B] and
+    the rotor's rate Omega relative to the bus (B,), which adds I_a Omega x to the wheel's
+    momentum and I_a Omega omega_x + I_a Omega^2 / 2 to its energy."""
+    m_parts, ia = lay.part_mass_kg, lay.rotor_axial_kgm2
+    rho = np.einsum("bji,bgj->bgi", rot, rho_world)  # body axes
+    dv = np.einsum("bji,bgj->bgi", rot, dv_world)
+    j_omega = np.einsum("gij,bj->bgi", lay.part_inertia_body_kgm2, omega)
+    h = j_omega + m_parts[:, None] * cross_rows(rho, dv)
+    energy = 0.5 * (np.einsum("bgi,bi->bg", j_omega, omega) + m_parts * np.sum(dv * dv, axis=-1))
+    h[:, 1, 0] += ia * spin
+    energy[:, 1] += ia * spin * omega[:, 0] + 0.5 * ia * spin * spin
+    j_tree = (lay.part_inertia_body_kgm2.sum(axis=0)
+              + np.einsum("g,bg->b", m_parts, np.sum(rho * rho, axis=-1))[:, None, None] * _EYE3
+              - np.einsum("g,bgi,bgj->bij", m_parts, rho, rho))
+    return np.einsum("bij,bgj->bgi", rot, h), energy, j_tree
+
+
+def _bed(lay: LooseLayout, rot, rho, dv, quat, omega_local):
+    """The grains' momentum (B, 3) [N m s, world] and energy (B,) [J] about the system centre of
+    mass, and their inertia about it (B, 3, 3) [kg m^2, B], from their offsets and velocities
+    from it (B, N, 3) [world], their orientations (B, N, 4) and their own-axes rates (B, N, 3)."""
+    m, moment = lay.grain_mass_kg, lay.grain_moment_kgm2
+    mass_rho_t = (rho * m[:, None]).transpose(0, 2, 1)  # (B, 3, N)
+    second = mass_rho_t @ rho  # (B, 3, 3) sum m rho rho^T
+    h = moment @ _rotate_by_quat(quat, omega_local) + _axial(mass_rho_t @ dv)
+    energy = 0.5 * (((omega_local * omega_local) @ _ONES3) @ moment + ((dv * dv) @ _ONES3) @ m)
+    j_world = (np.trace(second, axis1=1, axis2=2) + moment.sum())[:, None, None] * _EYE3 - second
+    return h, energy, rot.transpose(0, 2, 1) @ j_world @ rot
 
 
 class LooseLedger:
