@@ -290,12 +290,14 @@ def main(argv=None) -> int:
     parser.add_argument("--batch-repeats", type=int, default=3,
                         help="interleaved 1- and 2-worker batches (3; 0 to skip)")
     args = parser.parse_args(argv)
+    if args.loose_repeats < 1:
+        parser.error(f"--loose-repeats {args.loose_repeats}: must be >= 1")
     report = {
         "machine": {"python": sys.version.split()[0], "mujoco": mujoco.__version__,
                     "processor": platform.processor() or platform.machine()},
         "tumble": bench_tumble(args.orbits) if args.orbits > 0 else None,
         "loose_hold_1rpm": [bench_loose(n, args.settle, max(2.0, args.loose_s * 300 / max(n, 300)),
-                                        max(1, args.loose_repeats)) for n in args.particles],
+                                        args.loose_repeats) for n in args.particles],
         "batch": bench_batch(args.batch_repeats) if args.batch_repeats > 0 else None,
     }
     print(json.dumps(report, indent=2))

@@ -170,6 +170,12 @@ def main(argv=None) -> int:
     parser.add_argument("--cold", type=int, default=0, metavar="N",
                         help="step an N-grain bed between control steps, to profile with cold caches")
     args = parser.parse_args(argv)
+    if not args.duration > 0:
+        parser.error(f"--duration {args.duration}: must be > 0 s")
+    if args.particles is not None and args.particles < 0:
+        parser.error(f"--particles {args.particles}: must be >= 0")
+    if args.cold < 0:
+        parser.error(f"--cold {args.cold}: must be >= 0")
     if args.first_calls:
         if not args.particles or args.particles <= 0:
             parser.error("--first-calls needs --particles N (N > 0)")

@@ -64,9 +64,14 @@ def test_profile_step_profiles_the_hold_cold_and_times_first_calls():
     calls = json.loads(run(str(SCRIPTS / "profile_step.py"), "--particles", "20", "--first-calls").stdout)
     assert calls["particles"] == 20 and calls["after_physics_steps"] == 10
     assert all(c["first_us"] > 0 < c["again_us"] for c in calls["calls"].values())
-    bad = subprocess.run([sys.executable, str(SCRIPTS / "profile_step.py"), "--first-calls"],
-                         capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 2 and "--particles" in bad.stderr
+    for script, args, named in (("profile_step.py", ["--first-calls"], "--particles"),
+                                ("profile_step.py", ["--particles", "-3"], "--particles -3"),
+                                ("profile_step.py", ["--cold", "-1"], "--cold -1"),
+                                ("profile_step.py", ["--duration", "0"], "--duration 0"),
+                                ("bench.py", ["--loose-repeats", "0"], "--loose-repeats 0")):
+        bad = subprocess.run([sys.executable, str(SCRIPTS / script), *args], capture_output=True, text=True,
+                             timeout=60)
+        assert bad.returncode == 2 and named in bad.stderr.splitlines()[-1]
 
 
 def test_repose_prints_json():
