@@ -28,6 +28,12 @@ PARTICLE_CONTACT_BITS = 2
 MAX_PARTICLES = 10000
 
 
+def is_chamber_wall(contype: int, conaffinity: int) -> bool:
+    """Whether a geom with these contact bits is a chamber wall: grains collide with it, it
+    collides with nothing of its own."""
+    return bool(conaffinity & PARTICLE_CONTACT_BITS) and not contype & PARTICLE_CONTACT_BITS
+
+
 def check_regolith_mass(mass_kg: float) -> None:
     """Raise ConfigError naming ``regolith.mass_kg`` unless it is a mass the chamber can hold [kg]."""
     _require(0 < mass_kg <= limits.MAX_REGOLITH_MASS_KG, "regolith.mass_kg", mass_kg,
@@ -95,7 +101,8 @@ class LooseRegolith:
     solref_dampratio: float = 1.0  # [-] critical damping: inelastic, a settling bed
     restitution: float | None = None  # [-] in (0, 1); overrides solref_dampratio
     # [-] mu_r: rolling torque up to mu_r r N. Calibrated: with it the bed's angle of repose in
-    # the spinning chamber is 41 deg (docs/regolith.md), angular grains' 40 (Kleinhans et al. 2011).
+    # the spinning chamber is 39.9 deg over four seeds (docs/grains.md), angular grains' 40
+    # (Kleinhans et al. 2011).
     rolling_friction: float = 0.2
     torsional_friction: float = 0.2  # [-] mu_t: torque about the contact normal up to mu_t r N
     wall_friction: float = 0.0  # [-] the walls' sliding coefficient (a contact takes the larger)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from aosat_mj.bed import PARTICLE_CONTACT_BITS, LooseRegolith, particle_masses_kg
+from aosat_mj.bed import PARTICLE_CONTACT_BITS, LooseRegolith, is_chamber_wall, particle_masses_kg
 
 
 def add_particles(spec: mujoco.MjSpec, bed: LooseRegolith, radii: np.ndarray,
@@ -37,5 +37,5 @@ def set_wall_friction(spec: mujoco.MjSpec, bed: LooseRegolith) -> None:
     leave the grain's own coefficients to the contact.
     """
     for geom in spec.geoms:
-        if geom.conaffinity & PARTICLE_CONTACT_BITS and not geom.contype & PARTICLE_CONTACT_BITS:
+        if is_chamber_wall(geom.contype, geom.conaffinity):
             geom.friction = [bed.wall_friction, 0.0, 0.0]  # torsion and rolling: the grain's

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from aosat_mj.bed import PARTICLE_CONTACT_BITS, LooseRegolith, pack_particles_body_m, particle_radii_m
+from aosat_mj.bed import PARTICLE_CONTACT_BITS, LooseRegolith, is_chamber_wall, pack_particles_body_m, particle_radii_m
 from aosat_mj.bed_spec import add_particles, set_wall_friction
 from aosat_mj.config import ContactsSection
 from aosat_mj.constants import RAD_S_PER_RPM
@@ -117,7 +117,7 @@ def _add_walls(body: mujoco.MjsBody, source: mujoco.MjModel, pivot_body_m: np.nd
     placed about ``pivot_body_m`` [m, B], with the grains' contact softness."""
     walls = 0
     for g in range(source.ngeom):
-        if source.geom_conaffinity[g] & PARTICLE_CONTACT_BITS and not source.geom_contype[g] & PARTICLE_CONTACT_BITS:
+        if is_chamber_wall(source.geom_contype[g], source.geom_conaffinity[g]):
             # Bodies of the stowed model are unrotated: a geom's place in B is its body's plus its own.
             centre = source.body_pos[source.geom_bodyid[g]] + source.geom_pos[g]
             body.add_geom(name=source.geom(g).name, type=mujoco.mjtGeom.mjGEOM_BOX, size=source.geom_size[g],

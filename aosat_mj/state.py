@@ -14,7 +14,7 @@ import numpy as np
 from aosat_mj.config import Scenario
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.loose_ledger import LooseMass
-from aosat_mj.model import AosatModel
+from aosat_mj.model import AosatModel, system_inertia_world
 from aosat_mj.rotations import matrix_from_euler321, matrix_to_quat_wxyz
 
 
@@ -24,19 +24,13 @@ def free_joint_adr(model: mujoco.MjModel, body_id: int) -> tuple[int, int]:
     return int(model.jnt_qposadr[jnt]), int(model.jnt_dofadr[jnt])
 
 
-def system_com_world_m(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-    """The centre of mass of every body but the world, world frame (3,) [m] (needs ``mj_kinematics``)."""
-    mass = model.body_mass[1:]
-    return mass @ data.xipos[1:] / float(mass.sum())
-
-
 def set_rigid_motion(model: mujoco.MjModel, data: mujoco.MjData, aosat: AosatModel,
                      rot_bi: np.ndarray, omega_body_rad_s: np.ndarray, wheel_speed_rad_s: float) -> None:
     """Put the bus at attitude ``rot_bi`` turning at ``omega_body_rad_s`` about the system
     centre of mass, which rests at the origin; loose particles move rigidly with it."""
     mujoco.mj_resetData(model, data)
     mujoco.mj_kinematics(model, data)  # reference pose: bus at the origin, unrotated
-    com_ref = system_com_world_m(model, data)
+    com_ref = system_inertia_world(model, data)[1]
     bus_qadr, bus_dadr = free_joint_adr(model, aosat.bus_body_id)
     q_bi = matrix_to_quat_wxyz(rot_bi)
     data.qpos[bus_qadr:bus_qadr + 3] = -rot_bi @ com_ref
@@ -84,7 +78,7 @@ def release(old_model: mujoco.MjModel, old_data: mujoco.MjData, old_aosat: Aosat
     mujoco.mj_forward(old_model, old_data)
     rot = old_data.xmat[old_aosat.bus_body_id].reshape(3, 3).copy()
     x_bus = old_data.xpos[old_aosat.bus_body_id].copy()
-    x_cm_old = system_com_world_m(old_model, old_data)
+    x_cm_old = system_inertia_world(old_model, old_data)[1]
     bus_qadr, bus_dadr = free_joint_adr(old_model, old_aosat.bus_body_id)
     omega_body = old_data.qvel[bus_dadr + 3:bus_dadr + 6].copy()
     spin = float(old_data.qvel[old_aosat.rotor_dof_id])
