@@ -15,6 +15,7 @@ import numpy as np
 from aosat_mj import limits
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
+from controllers import elementwise
 
 # Particles are placed on a cubic lattice whose cell exceeds the largest
 # diameter by this fraction, so that no two start in contact.
@@ -174,13 +175,13 @@ def particle_radii_m(bed: LooseRegolith) -> np.ndarray:
     if bed.radius_m is not None:
         return bed.radius_m * u
     # sum(4/3 pi rho (r u_i)^3) = mass
-    r_mean = (bed.mass_kg / (4 / 3 * math.pi * bed.grain_density_kg_m3 * np.sum(u**3))) ** (1 / 3)
+    r_mean = (bed.mass_kg / (4 / 3 * math.pi * bed.grain_density_kg_m3 * np.sum(elementwise.cube(u)))) ** (1 / 3)
     return r_mean * u
 
 
 def particle_masses_kg(radii_m: np.ndarray, mass_kg: float) -> np.ndarray:
     """Masses proportional to r^3 that add up to ``mass_kg`` [kg]."""
-    volume = radii_m**3
+    volume = elementwise.cube(radii_m)
     return mass_kg * volume / volume.sum()
 
 

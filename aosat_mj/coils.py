@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 
 from aosat_mj.rotations import cross3
+from controllers.smallmat import dot3, inv3, mat_vec3
 
 # Pole bodies of models/aosat1.xml, children of the bus.
 POLE_BODIES = ("panel_px", "panel_py", "panel_pz")
@@ -62,17 +63,17 @@ class MagnetorquerCoils:
         arms = (model.body_pos[self._poles] + model.body_ipos[self._poles]
                 - model.body_ipos[bus_body_id]).T
         # a = A m, A = (s L diag(mu))^-1  [1 / (A m^2)]
-        self._a_per_am2 = np.linalg.inv(_FIELD_SCALE * arms * mu)
+        self._a_per_am2 = inv3(_FIELD_SCALE * arms * mu)
         if not np.all(model.body_gravcomp[1:] == 1.0):
             raise ValueError("every body must compensate its weight (gravcomp 1)")
         self.set(np.zeros(3), np.zeros(3))
 
     def set(self, m_body_am2: np.ndarray, b_eci_t: np.ndarray) -> None:
         """Hold the dipole ``m_body_am2`` [A m^2, body axes] in the field ``b_eci_t`` [T, ECI]."""
-        a = self._a_per_am2 @ m_body_am2
+        a = mat_vec3(self._a_per_am2, m_body_am2)
         gravcomp = self._model.body_gravcomp
         gravcomp[self._poles] = 1.0 - a
-        gravcomp[self._bus] = 1.0 + float(a @ self._mu) / self._bus_mass
+        gravcomp[self._bus] = 1.0 + dot3(a, self._mu) / self._bus_mass
         self._model.opt.gravity[:] = _FIELD_SCALE * b_eci_t
 
 

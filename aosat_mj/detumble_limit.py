@@ -38,6 +38,7 @@ import numpy as np
 
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.metrics import RATE_LIMIT_RAD_S
+from controllers.smallmat import norm3, sym_eig3
 
 if TYPE_CHECKING:
     from aosat_mj.config import Scenario
@@ -105,10 +106,10 @@ def detumble_limit(scenario: Scenario, max_orbits: float = 12.0) -> dict:
     b_norm = np.linalg.norm(rows["b_eci_t"], axis=1)
     rot_bi, omega_body = initial_motion(scenario, rows["rot_oi"][0], rows["omega_oi_eci_rad_s"][0])
     wheel = scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM
-    h0 = float(np.linalg.norm(sim.rigid_ledger.momentum_eci_nms(rot_bi, omega_body, wheel)[0]))
+    h0 = norm3(sim.rigid_ledger.momentum_eci_nms(rot_bi, omega_body, wheel)[0])
     j = sim.rigid_ledger.inertia_body_kgm2
-    n = float(np.linalg.norm(rows["omega_oi_eci_rad_s"][0]))
-    h_final = float(np.max(np.linalg.eigvalsh(j))) * (RATE_LIMIT_RAD_S + n)
+    n = norm3(rows["omega_oi_eci_rad_s"][0])
+    h_final = float(sym_eig3(j)[0][2]) * (RATE_LIMIT_RAD_S + n)
     m_max = float(np.min(scenario.magnetorquer.max_dipole_am2))
     bound = momentum_bound_time_s(t, b_norm, h0, h_final, m_max)
     end = bound if bound is not None else t[-1]

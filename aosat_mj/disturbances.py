@@ -29,6 +29,7 @@ from aosat_mj.errors import ConfigError
 from aosat_mj.constants import MU_EARTH_M3_S2, SOLAR_IRRADIANCE_W_M2, SPEED_OF_LIGHT_M_S
 from aosat_mj.rotations import cross3
 from controllers.base import ZERO3
+from controllers.smallmat import dot3, mat_vec3, mat_vec_rows, norm3
 
 # [N/m^2] solar radiation pressure at 1 AU on an absorbing surface, 4.54e-6.
 # It varies by +-3.3 % over the year with (1 AU / d)^2; pass
@@ -118,11 +119,11 @@ def gravity_gradient_per_body(r_cm_eci_m, x_world_m, x_cm_world_m, mass_kg, iner
         raise ValueError(
             "gravity_gradient_per_body: expected shapes r (3,), x (N, 3), mass (N,), "
             f"inertia (N, 3, 3); got {r.shape}, {x.shape}, {mass.shape}, {inertia.shape}")
-    radius = math.sqrt(r @ r)
+    radius = norm3(r)
     r_hat = r / radius
     k = MU_EARTH_M3_S2 / radius**3  # [1/s^2] n^2 on a circular orbit
     force = tidal_forces_n(r, mass[:, None] * (x - np.asarray(x_cm_world_m, dtype=float)))
-    i_r_hat = inertia @ r_hat  # (N, 3)
+    i_r_hat = mat_vec_rows(inertia, r_hat)  # (N, 3)
     # R_hat x (I_k R_hat), written out: np.cross checks and broadcasts more than needed.
     ux, uy, uz = r_hat
     torque = np.empty_like(i_r_hat)
@@ -140,9 +141,9 @@ def tidal_forces_n(r_cm_eci_m: np.ndarray, mass_rho_m: np.ndarray) -> np.ndarray
     ``gravity_gradient_per_body``, given ``mass_rho_m`` = m_k rho_k (N, 3) [kg m] in
     the axes of ``r_cm_eci_m`` (3,) [m], the orbit position of the centre of mass.
     """
-    radius2 = float(r_cm_eci_m @ r_cm_eci_m)
+    radius2 = dot3(r_cm_eci_m, r_cm_eci_m)
     k = MU_EARTH_M3_S2 / (radius2 * math.sqrt(radius2))  # [1/s^2] n^2 on a circular orbit
-    along = mass_rho_m @ (r_cm_eci_m / radius2)  # (N,) (R . m rho) / |R|^2
+    along = mat_vec_rows(mass_rho_m, r_cm_eci_m / radius2)  # (N,) (R . m rho) / |R|^2
     return -k * (mass_rho_m - 3.0 * along[:, None] * r_cm_eci_m)
 
 
@@ -166,8 +167,8 @@ def gravity_gradient_torque_rigid_nm(r_eci_m, inertia_eci_kgm2) -> np.ndarray:
         Torque, ECI axes [N m].
     """
     r = np.asarray(r_eci_m, dtype=float)
-    j_r = np.asarray(inertia_eci_kgm2, dtype=float) @ r
-    radius2 = float(r @ r)
+    j_r = mat_vec3(np.asarray(inertia_eci_kgm2, dtype=float), r)
+    radius2 = dot3(r, r)
     return 3.0 * MU_EARTH_M3_S2 / (radius2 * radius2 * math.sqrt(radius2)) * cross3(r, j_r)
 
 

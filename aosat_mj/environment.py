@@ -33,6 +33,8 @@ from aosat_mj.geomagnetic import (  # noqa: F401
     IGRF14_G10_G11_H11_NT, IGRF14_SV_G10_G11_H11_NT_YR, GeomagneticField, _dipole_vector_t,
     dipole_b0_t, dipole_moment_unit_ecef, magnetic_field_ecef_t,
 )
+from controllers import elementwise
+
 _TWO_PI = 2.0 * math.pi
 
 # ---------------------------------------------------------------- time
@@ -86,7 +88,7 @@ def gmst_rad(jd_ut1):
     """
     t = (np.asarray(jd_ut1, dtype=float) - JD_J2000) / 36525.0
     seconds = (67310.54841 + (876600.0 * 3600.0 + 8640184.812866) * t
-               + 0.093104 * t**2 - 6.2e-6 * t**3)
+               + 0.093104 * t * t - 6.2e-6 * elementwise.cube(t))
     return (np.mod(seconds, SECONDS_PER_DAY) * (_TWO_PI / SECONDS_PER_DAY))[()]
 
 
@@ -270,7 +272,7 @@ def atmosphere_density_kg_m3(altitude_m):
             "(Vallado Table 8-4) starts at 0 m"
         )
     band = np.searchsorted(_BASE_KM, h_km, side="right") - 1
-    return (_RHO0_KG_M3[band] * np.exp(-(h_km - _BASE_KM[band]) / _SCALE_HEIGHT_KM[band]))[()]
+    return (_RHO0_KG_M3[band] * elementwise.exp(-(h_km - _BASE_KM[band]) / _SCALE_HEIGHT_KM[band]))[()]
 
 
 def air_velocity_relative_eci_m_s(r_eci_m, v_eci_m_s):

@@ -32,6 +32,7 @@ from aosat_mj.constants import (
     IGRF14_SV_G11_NT_YR, IGRF14_SV_H11_NT_YR, IGRF14_VALID_UNTIL_YEAR, IGRF_REFERENCE_RADIUS_M,
 )
 from aosat_mj.errors import require
+from controllers import elementwise
 from controllers.spherical_harmonics import field_ecef_t
 
 FIELD_MODELS = ("igrf14", "dipole")
@@ -103,7 +104,7 @@ def magnetic_field_ecef_t(r_ecef_m, decimal_year):
     radius = np.linalg.norm(r, axis=-1, keepdims=True)
     r_hat = r / radius
     along = np.sum(r_hat * b0_m, axis=-1, keepdims=True)  # B0 (m.r_hat)
-    return (IGRF_REFERENCE_RADIUS_M / radius) ** 3 * (3.0 * along * r_hat - b0_m)
+    return elementwise.cube(IGRF_REFERENCE_RADIUS_M / radius) * (3.0 * along * r_hat - b0_m)
 
 
 # ---------------------------------------------------------------- IGRF-14

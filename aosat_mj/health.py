@@ -9,6 +9,7 @@ import numpy as np
 
 from aosat_mj.errors import SimulationError
 from aosat_mj.model import AosatModel
+from controllers.smallmat import matmul, norm3
 
 # Soft contacts let a sphere sink into a wall a little (below 1 % of a radius at the
 # default contact settings); past 10 % of its radius outside the inner volume a
@@ -47,7 +48,7 @@ def check_stable(data: mujoco.MjData, t_s: float, warnings: list[str]) -> None:
 def check_contained(data: mujoco.MjData, aosat: AosatModel, t_s: float) -> None:
     """No particle may leave the chamber: an error naming the particle and the time."""
     rot = data.xmat[aosat.bus_body_id].reshape(3, 3)
-    p_body = (data.xpos[aosat.particle_body_ids] - data.xpos[aosat.bus_body_id]) @ rot
+    p_body = matmul(data.xpos[aosat.particle_body_ids] - data.xpos[aosat.bus_body_id], rot)
     inside = aosat.chamber.contains(p_body, (1 - CONTAINMENT_TOLERANCE) * aosat.particle_radii_m)
     if not inside.all():
         j = int(np.flatnonzero(~inside)[0])
@@ -100,9 +101,8 @@ class ConservationWatch:
         """Compare H(t) [N m s, ECI] with H(0) + impulse; ``parts_nms`` is sum of the parts' |h|."""
         if self.h0_eci_nms is None:
             self.h0_eci_nms = h_eci_nms.copy()
-        self.scale_nms = max(self.scale_nms, float(np.linalg.norm(self.h0_eci_nms)),
-                             float(np.linalg.norm(impulse_eci_nms)), parts_nms, 1e-300)
-        drift = float(np.linalg.norm(h_eci_nms - self.h0_eci_nms - impulse_eci_nms)) / self.scale_nms
+        self.scale_nms = max(self.scale_nms, norm3(self.h0_eci_nms), norm3(impulse_eci_nms), parts_nms, 1e-300)
+        drift = norm3(h_eci_nms - self.h0_eci_nms - impulse_eci_nms) / self.scale_nms
         self.max_drift = max(self.max_drift, drift) if math.isfinite(drift) else math.inf
         if not drift <= self.max_momentum_drift:  # NaN fails too
             raise SimulationError(

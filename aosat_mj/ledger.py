@@ -18,6 +18,7 @@ import numpy as np
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.model import AosatModel, build_model, parallel_axis_kgm2
 from aosat_mj.rotations import quat_to_matrix_wxyz
+from controllers.smallmat import weighted_sum
 
 GROUPS = ("bus", "wheel", "regolith")
 
@@ -49,13 +50,13 @@ class RigidLedger:
         bodies = np.arange(1, m.nbody)
         mass = m.body_mass[bodies]
         x = d.xipos[bodies]
-        x_cm = mass @ x / mass.sum()
+        x_cm = weighted_sum(mass, x) / mass.sum()
         rot = d.ximat[bodies].reshape(-1, 3, 3)
         own = np.einsum("kij,kj,klj->kil", rot, m.body_inertia[bodies], rot)
         rho = x - x_cm
         self.com_body_m = x_cm - d.xpos[parts.bus_body_id]
         reg = np.isin(bodies, parts.regolith_body_ids)
-        self.regolith_com_body_m = (mass[reg] @ x[reg] / mass[reg].sum() - d.xpos[parts.bus_body_id]
+        self.regolith_com_body_m = (weighted_sum(mass[reg], x[reg]) / mass[reg].sum() - d.xpos[parts.bus_body_id]
                                     if reg.any() else np.full(3, np.nan))
         # Each part's inertia about the system centre of mass: its bodies' own, shifted.
         self.group_inertia_body_kgm2 = np.array([own[sel].sum(axis=0) + parallel_axis_kgm2(mass[sel], rho[sel])

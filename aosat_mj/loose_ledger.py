@@ -32,9 +32,9 @@ from aosat_mj import disturbances
 from aosat_mj.ledger import group_matrix
 from aosat_mj.model import AosatModel, parallel_axis_kgm2
 from aosat_mj.rotations import cross3, cross_rows, quat_to_matrix_wxyz
+from controllers.smallmat import dot3, mat_mat3, mat_vec3, matmul, norm3, weighted_sum
 
 _EYE3 = np.eye(3)
-_ONES3 = np.ones(3)  # x @ _ONES3 sums the last axis of 3: faster than np.sum on strided stacks
 # Rows of recorded state held before their ledger is computed: blocks of about
 # this many grain-rows keep the temporaries near a megabyte.
 _BLOCK_GRAIN_ROWS = 50_000
@@ -91,7 +91,7 @@ class LooseLayout:
         rot = ref.ximat[tree].reshape(-1, 3, 3)
         own = np.einsum("kij,kj,klj->kil", rot, model.body_inertia[tree], rot)
         rows = group_matrix(aosat, tree)[:2] > 0  # the bus and the wheel
-        com = np.array([mass[sel] @ x[sel] / mass[sel].sum() for sel in rows])
+        com = np.array([weighted_sum(mass[sel], x[sel]) / mass[sel].sum() for sel in rows])
         return cls(
             n_grains=len(grains), grain_rows=slice(int(grains[0]), int(grains[-1]) + 1),
             grain_qadr=int(qadr[0]), grain_dadr=int(dadr[0]),
@@ -127,20 +127,21 @@ class LooseMass:
     def update(self) -> None:
         """Read where the mass is now (needs ``mj_kinematics`` at the current state)."""
         lay, rot, x_bus, p = self.layout, self._rot_bi, self._x_bus, self.grain_pos_world_m
-        x_parts = x_bus + lay.part_com_body_m @ rot.T
-        self.x_cm_world_m = x_cm = (lay.part_mass_kg @ x_parts + lay.grain_mass_kg @ p) / self._mass_total_kg
+        x_parts = x_bus + matmul(lay.part_com_body_m, rot.T)
+        self.x_cm_world_m = x_cm = ((weighted_sum(lay.part_mass_kg, x_parts) + weighted_sum(lay.grain_mass_kg, p))
+                                    / self._mass_total_kg)
         rho = p - x_cm
         self._mass_rho = mass_rho = rho * self._grain_mass_col
-        second = mass_rho.T @ rho
-        self.com_body_m = com_body = (x_cm - x_bus) @ rot
+        second = np.einsum("ki,kj->ij", mass_rho, rho)
+        self.com_body_m = com_body = mat_vec3(rot.T, x_cm - x_bus)
         self._parts_rho_body = rho_parts = lay.part_com_body_m - com_body
         self._inertia_tree = j_tree = self._part_inertia_sum + parallel_axis_kgm2(lay.part_mass_kg, rho_parts)
-        j_bed = rot.T @ ((np.trace(second) + self._grain_moment_sum) * _EYE3 - second) @ rot
+        j_bed = mat_mat3(mat_mat3(rot.T, (np.trace(second) + self._grain_moment_sum) * _EYE3 - second), rot)
         self.inertia_body_kgm2 = j_tree + j_bed
 
     def inertia_world_kgm2(self) -> np.ndarray:
         """The spacecraft's inertia about its centre of mass, world axes (3, 3) [kg m^2]."""
-        return self._rot_bi @ self.inertia_body_kgm2 @ self._rot_bi.T
+        return mat_mat3(mat_mat3(self._rot_bi, self.inertia_body_kgm2), self._rot_bi.T)
 
     def gravity_gradient(self, r_cm_eci_m: np.ndarray, xfrc_applied: np.ndarray) -> np.ndarray:
         """Set the gravity-gradient wrenches in ``xfrc_applied``; the torque on the whole about its
@@ -155,11 +156,11 @@ class LooseMass:
         whole inertia (``gravity_gradient_per_body``). The bus row is overwritten.
         """
         lay, rot = self.layout, self._rot_bi
-        r_body = r_cm_eci_m @ rot
+        r_body = mat_vec3(rot.T, r_cm_eci_m)
         xfrc_applied[lay.grain_rows, :3] = disturbances.tidal_forces_n(r_cm_eci_m, self._mass_rho)
-        m_rho_parts = (lay.part_mass_kg[:, None] * self._parts_rho_body) @ rot.T
+        m_rho_parts = matmul(lay.part_mass_kg[:, None] * self._parts_rho_body, rot.T)
         force = disturbances.tidal_forces_n(r_cm_eci_m, m_rho_parts).sum(axis=0)
-        torque = rot @ disturbances.gravity_gradient_torque_rigid_nm(r_body, self._inertia_tree)
+        torque = mat_vec3(rot, disturbances.gravity_gradient_torque_rigid_nm(r_body, self._inertia_tree))
         xfrc_applied[lay.bus_body_id, :3] = force
         xfrc_applied[lay.bus_body_id, 3:] = torque - cross3(self._x_bus_com - self.x_cm_world_m, force)
         return disturbances.gravity_gradient_torque_rigid_nm(r_body, self.inertia_body_kgm2)
@@ -199,14 +200,14 @@ def ledger_rows(lay: LooseLayout, qpos: np.ndarray, qvel: np.ndarray) -> dict[st
     omega_world = np.einsum("bij,bj->bi", rot, omega)
     x_parts = x_bus[:, None] + arm_parts
     v_parts = v_bus[:, None] + cross_rows(omega_world[:, None], arm_parts)
-    x_cm = (m_parts @ x_parts + m_grains @ p) / mass
-    v_cm = (m_parts @ v_parts + m_grains @ v) / mass
+    x_cm = (np.einsum("g,bgi->bi", m_parts, x_parts) + np.einsum("g,bgi->bi", m_grains, p)) / mass
+    v_cm = (np.einsum("g,bgi->bi", m_parts, v_parts) + np.einsum("g,bgi->bi", m_grains, v)) / mass
 
     h_parts, energy_parts, j_tree = _parts(lay, rot, omega, qvel[:, lay.rotor_dof],
                                            x_parts - x_cm[:, None], v_parts - v_cm[:, None])
     h_bed, energy_bed, j_bed = _bed(lay, rot, p - x_cm[:, None], v - v_cm[:, None],
                                     grains_q[..., 3:], grains_v[..., 3:])
-    x_bed = m_grains @ p / m_grains.sum()
+    x_bed = np.einsum("g,bgi->bi", m_grains, p) / m_grains.sum()
     return {
         "x_cm_world_m": x_cm,
         "com_body_m": np.einsum("bji,bj->bi", rot, x_cm - x_bus),
@@ -244,12 +245,13 @@ def _bed(lay: LooseLayout, rot, rho, dv, quat, omega_local):
     mass, and their inertia about it (B, 3, 3) [kg m^2, B], from their offsets and velocities
     from it (B, N, 3) [world], their orientations (B, N, 4) and their own-axes rates (B, N, 3)."""
     m, moment = lay.grain_mass_kg, lay.grain_moment_kgm2
-    mass_rho_t = (rho * m[:, None]).transpose(0, 2, 1)  # (B, 3, N)
-    second = mass_rho_t @ rho  # (B, 3, 3) sum m rho rho^T
-    h = moment @ _rotate_by_quat(quat, omega_local) + _axial(mass_rho_t @ dv)
-    energy = 0.5 * (((omega_local * omega_local) @ _ONES3) @ moment + ((dv * dv) @ _ONES3) @ m)
+    mass_rho = rho * m[:, None]  # (B, N, 3)
+    second = np.einsum("bgi,bgj->bij", mass_rho, rho)  # (B, 3, 3) sum m rho rho^T
+    h = np.einsum("g,bgi->bi", moment, _rotate_by_quat(quat, omega_local)) + _axial(
+        np.einsum("bgi,bgj->bij", mass_rho, dv))
+    energy = 0.5 * (np.einsum("bgi,g->b", omega_local * omega_local, moment) + np.einsum("bgi,g->b", dv * dv, m))
     j_world = (np.trace(second, axis1=1, axis2=2) + moment.sum())[:, None, None] * _EYE3 - second
-    return h, energy, rot.transpose(0, 2, 1) @ j_world @ rot
+    return h, energy, matmul(matmul(rot.transpose(0, 2, 1), j_world), rot)
 
 
 class LooseLedger:
@@ -297,7 +299,7 @@ class LooseLedger:
             if self._euler_family:
                 turned -= 0.5 * self.model.opt.timestep * (wheel_speed_rad_s - speed0)
             self.work_in_j += (torque_rotor * turned + 0.5 * self.control_period_s
-                               * float(tau_world @ (omega_world0 + omega_world)))
+                               * dot3(tau_world, omega_world0 + omega_world))
         return rotor_angle
 
     def _now(self) -> dict[str, np.ndarray]:
@@ -314,10 +316,10 @@ class LooseLedger:
         mujoco.mj_comVel(m, d)
         mujoco.mj_subtreeVel(m, d)  # the world body's subtree is everything
         check = self.check
-        check["com_m"] = max(check["com_m"], float(np.linalg.norm(now["x_cm_world_m"][0] - d.subtree_com[0])))
-        check["h_nms"] = max(check["h_nms"], float(np.linalg.norm(h_total - d.subtree_angmom[0])))
-        parts = sum(float(np.linalg.norm(now[k][0])) for k in ("h_bus_eci_nms", "h_wheel_eci_nms",
-                                                                "h_regolith_eci_nms"))
+        check["com_m"] = max(check["com_m"], norm3(now["x_cm_world_m"][0] - d.subtree_com[0]))
+        check["h_nms"] = max(check["h_nms"], norm3(h_total - d.subtree_angmom[0]))
+        parts = (norm3(now["h_bus_eci_nms"][0]) + norm3(now["h_wheel_eci_nms"][0])
+                 + norm3(now["h_regolith_eci_nms"][0]))
         energy = float(now["kinetic_energy_j"][0])
         dissipated = None if self.energy_ref_j is None else self.work_in_j - (energy - self.energy_ref_j)
         return h_total, parts, dissipated, energy

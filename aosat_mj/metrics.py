@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from aosat_mj.constants import RAD_S_PER_RPM
+from controllers import elementwise
 from controllers.base import AD_COARSE, AD_FINE
 
 # The requirements of the paper's Table 1, defined here once.
@@ -40,7 +41,7 @@ def pointing_error_deg(q_bo_wxyz: np.ndarray) -> np.ndarray:
     """
     q = np.asarray(q_bo_wxyz)
     cos = 1.0 - 2.0 * (q[..., 1] ** 2 + q[..., 2] ** 2)
-    return np.rad2deg(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return np.rad2deg(elementwise.arccos(np.clip(cos, -1.0, 1.0)))
 
 
 def mode_intervals(mode: np.ndarray, index: int) -> list[tuple[int, int]]:

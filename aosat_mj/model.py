@@ -33,6 +33,8 @@ from aosat_mj.bed import (
     particle_radii_m,
 )
 from aosat_mj.bed_spec import add_particles, set_wall_friction
+from controllers.smallmat import mat_mat3, mat_vec3, sym_eig3, weighted_sum
+from controllers import elementwise
 
 
 # --------------------------------------------------------------------------
@@ -293,7 +295,7 @@ class MassProperties:
         cos = np.abs(np.diag(p))
         # atan2(|e_i x p|, |e_i . p|): accurate for small tilts, unlike arccos.
         sin = np.sqrt(np.sum((p * (1 - np.eye(3))) ** 2, axis=1))
-        return np.arctan2(sin, cos)
+        return elementwise.arctan2(sin, cos)
 
     def to_json(self) -> dict:
         return {
@@ -310,7 +312,8 @@ def parallel_axis_kgm2(mass_kg: np.ndarray, rho_m: np.ndarray) -> np.ndarray:
     sum_k m_k (|rho_k|^2 I - rho_k rho_k^T): the parallel-axis term that adds
     to the bodies' own inertias. ``mass_kg`` (K,), ``rho_m`` (K, 3).
     """
-    return (mass_kg @ np.sum(rho_m * rho_m, axis=1)) * np.eye(3) - (mass_kg[:, None] * rho_m).T @ rho_m
+    return (weighted_sum(mass_kg, np.sum(rho_m * rho_m, axis=1)) * np.eye(3)
+            - np.einsum("k,ki,kj->ij", mass_kg, rho_m, rho_m))
 
 
 def system_inertia_world(model: mujoco.MjModel, data: mujoco.MjData,
@@ -326,7 +329,7 @@ def system_inertia_world(model: mujoco.MjModel, data: mujoco.MjData,
     m = model.body_mass[ids]
     x = data.xipos[ids]
     mass = float(m.sum())
-    com = m @ x / mass
+    com = weighted_sum(m, x) / mass
     rot = data.ximat[ids].reshape(-1, 3, 3)
     inertia_own = np.einsum("kij,kj,klj->il", rot, model.body_inertia[ids], rot)
     return mass, com, inertia_own + parallel_axis_kgm2(m, x - com)
@@ -346,10 +349,10 @@ def mass_properties(aosat: AosatModel, data: mujoco.MjData | None = None) -> Mas
         mujoco.mj_kinematics(model, data)
     mass, com_w, inertia_w = system_inertia_world(model, data)
     rot_body_to_world = data.xmat[aosat.bus_body_id].reshape(3, 3)
-    com_body = rot_body_to_world.T @ (com_w - data.xpos[aosat.bus_body_id])
-    inertia_body = rot_body_to_world.T @ inertia_w @ rot_body_to_world
+    com_body = mat_vec3(rot_body_to_world.T, com_w - data.xpos[aosat.bus_body_id])
+    inertia_body = mat_mat3(mat_mat3(rot_body_to_world.T, inertia_w), rot_body_to_world)
     inertia_body = 0.5 * (inertia_body + inertia_body.T)
-    moments, axes = np.linalg.eigh(inertia_body)
+    moments, axes = sym_eig3(inertia_body)
     # Sign each axis toward the positive body axis it is nearest to.
     nearest = np.argmax(np.abs(axes), axis=0)
     axes = axes * np.sign(axes[nearest, np.arange(3)])

@@ -20,6 +20,8 @@ import numpy as np
 from aosat_mj.constants import (  # noqa: F401 (OMEGA_EARTH_RAD_S re-exported)
     ISS_ALTITUDE_KM, ISS_INCLINATION_DEG, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M,
 )
+from controllers.smallmat import mat_mat3
+from controllers import elementwise
 
 _TWO_PI = 2.0 * math.pi
 
@@ -70,7 +72,7 @@ def mean_motion_rad_s(a_m):
 
     Scalar or array. Source: Kepler's third law.
     """
-    return np.sqrt(MU_EARTH_M3_S2 / np.asarray(a_m, dtype=float) ** 3)
+    return np.sqrt(MU_EARTH_M3_S2 / elementwise.cube(a_m))
 
 
 def orbital_period_s(a_m):
@@ -150,8 +152,8 @@ class TwoBodyOrbit:
         self.mean_motion_rad_s = float(mean_motion_rad_s(a))  # [rad/s]
         self.period_s = float(orbital_period_s(a))  # [s]
         # Perifocal (P, Q, W) to ECI: ROT3(-raan) ROT1(-i) ROT3(-argp), Vallado Alg. 10.
-        rot_pqw_to_eci = (_rot_z(elements.raan_rad) @ _rot_x(elements.inclination_rad)
-                          @ _rot_z(elements.arg_perigee_rad))
+        rot_pqw_to_eci = mat_mat3(mat_mat3(_rot_z(elements.raan_rad), _rot_x(elements.inclination_rad)),
+                                  _rot_z(elements.arg_perigee_rad))
         self._p_eci, self._q_eci = rot_pqw_to_eci[:, 0], rot_pqw_to_eci[:, 1]
         self._b_m = a * math.sqrt(1.0 - e * e)  # [m] semi-minor axis
 

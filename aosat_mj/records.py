@@ -25,6 +25,8 @@ import numpy as np
 from aosat_mj.rotations import (
     cross_rows, euler321_from_matrix, quat_conj_wxyz, quat_mul_wxyz, quat_to_matrix_wxyz,
 )
+from controllers.smallmat import mat_vec3, matmul, sym_eig3
+from controllers import elementwise
 
 
 @dataclass(frozen=True)
@@ -171,12 +173,12 @@ def particles_body_state(model: mujoco.MjModel, data: mujoco.MjData, bus_body_id
     rot = data.xmat[bus_body_id].reshape(3, 3)
     rel = data.xpos[particle_body_ids] - data.xpos[bus_body_id]
     bus_dadr = model.jnt_dofadr[model.body_jntadr[bus_body_id]]
-    omega_world = rot @ data.qvel[bus_dadr + 3:bus_dadr + 6]
+    omega_world = mat_vec3(rot, data.qvel[bus_dadr + 3:bus_dadr + 6])
     v_bus = data.qvel[bus_dadr:bus_dadr + 3]
     dofs = model.jnt_dofadr[model.body_jntadr[particle_body_ids]][:, None] + np.arange(3)
     v = data.qvel[dofs]  # free joints: linear velocity of each centre, world axes
     v_rel = v - v_bus - cross_rows(np.broadcast_to(omega_world, rel.shape), rel)
-    return rel @ rot, np.linalg.norm(v_rel, axis=1)
+    return matmul(rel, rot), np.linalg.norm(v_rel, axis=1)
 
 
 # ---------------------------------------------------------------- derived records
@@ -190,7 +192,7 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     # atan2 of |a x b| and a.b keeps small angles accurate, where arccos loses them.
     sin = np.divide(np.linalg.norm(np.cross(a, b), axis=1), norm, out=np.full(len(a), np.nan), where=ok)
     angle = np.full(len(a), np.nan)
-    angle[ok] = np.rad2deg(np.arctan2(sin[ok], cos[ok]))
+    angle[ok] = np.rad2deg(elementwise.arctan2(sin[ok], cos[ok]))
     return angle
 
 
@@ -217,7 +219,7 @@ def wobble_deg(axis_eci: np.ndarray, t_s: np.ndarray, window_s: float) -> np.nda
 
 
 def _cone_deg(omega: np.ndarray) -> np.ndarray:
-    return np.rad2deg(np.arctan2(np.linalg.norm(omega[:, 1:], axis=1), omega[:, 0]))
+    return np.rad2deg(elementwise.arctan2(np.linalg.norm(omega[:, 1:], axis=1), omega[:, 0]))
 
 
 def attitude_error(q_true_wxyz: np.ndarray, q_est_wxyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -226,7 +228,7 @@ def attitude_error(q_true_wxyz: np.ndarray, q_est_wxyz: np.ndarray) -> tuple[np.
     dq = quat_mul_wxyz(quat_conj_wxyz(q_true_wxyz), q_est_wxyz)
     dq *= np.where(dq[:, :1] < 0, -1.0, 1.0)
     vec_norm = np.linalg.norm(dq[:, 1:], axis=1)
-    angle = 2.0 * np.arctan2(vec_norm, dq[:, 0])
+    angle = 2.0 * elementwise.arctan2(vec_norm, dq[:, 0])
     # angle / sin(angle / 2), which tends to 2 as the error vanishes.
     scale = np.where(vec_norm > 1e-12, angle / np.where(vec_norm > 1e-12, vec_norm, 1.0), 2.0)
     return dq[:, 1:] * scale[:, None], angle
@@ -251,8 +253,8 @@ def derived_records(records: dict[str, np.ndarray], environment, wheel_max_speed
     r = env["r_eci_m"]
     omega = records["omega_bi_body_rad_s"]
     omega_bo = omega - omega_oi_body
-    moments, axes = np.linalg.eigh(records["inertia_body_kgm2"])
-    major = axes[:, :, 2]  # eigh sorts ascending: the major axis is the last column
+    moments, axes = sym_eig3(records["inertia_body_kgm2"])
+    major = axes[:, :, 2]  # ascending: the major axis is the last column
     # The gravity the bed feels in the bus: centrifugal -omega x (omega x rho) and tangential
     # -omega_dot x rho at its centre, rho from the system CoM (the spin axis passes through it).
     rho = records["regolith_com_body_m"] - records["com_body_m"]
@@ -271,7 +273,7 @@ def derived_records(records: dict[str, np.ndarray], environment, wheel_max_speed
         "euler321_bo_rad": euler321_from_matrix(quat_to_matrix_wxyz(q_bo)),
         "nadir_body": np.einsum("nji,nj->ni", rot_bi, -r / np.linalg.norm(r, axis=1)[:, None]),
         "principal_moments_kgm2": moments,
-        "major_axis_tilt_deg": np.rad2deg(np.arctan2(np.linalg.norm(major[:, 1:], axis=1),
+        "major_axis_tilt_deg": np.rad2deg(elementwise.arctan2(np.linalg.norm(major[:, 1:], axis=1),
                                                      np.abs(major[:, 0]))),
         "coning_deg": _cone_deg(omega),
         "coning_bo_deg": _cone_deg(omega_bo),

@@ -11,6 +11,7 @@ import numpy as np
 import rerun.blueprint as rrb
 
 from aosat_mj.records import FIELDS
+from controllers.smallmat import norm3, sym_eig3
 
 TIMELINE = "sim_time"  # duration timeline [s]
 MAX_FRAMES_3D = 2000  # default cap on the 3D frames (see write_rrd)
@@ -101,8 +102,7 @@ def principal_axes_body(inertia_body_kgm2) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     inertia_body_kgm2 : array_like of shape (..., 3, 3)
-        Symmetric inertia tensors [kg m^2], body axes (only the lower
-        triangle is read, as by ``np.linalg.eigh``).
+        Symmetric inertia tensors [kg m^2], body axes.
 
     Returns
     -------
@@ -113,14 +113,14 @@ def principal_axes_body(inertia_body_kgm2) -> tuple[np.ndarray, np.ndarray]:
 
     Notes
     -----
-    An eigenvector's sign is arbitrary, and LAPACK may flip it from one
+    An eigenvector's sign is arbitrary, and may flip from one
     tensor to the next; each axis is signed here so that its largest-magnitude
     component is positive, so that arrows do not flip between records. Two
     cases stay ambiguous, by nature: two equal moments (any axis in their
     plane is principal) and an axis with two components of equal magnitude
     (rounding picks the one that decides the sign).
     """
-    moments_kgm2, axes_body = np.linalg.eigh(np.asarray(inertia_body_kgm2, dtype=float))
+    moments_kgm2, axes_body = sym_eig3(np.asarray(inertia_body_kgm2, dtype=float))
     row = np.argmax(np.abs(axes_body), axis=-2)[..., None, :]  # (..., 1, 3): per column
     largest = np.take_along_axis(axes_body, row, axis=-2)
     return moments_kgm2, np.where(largest < 0.0, -axes_body, axes_body)
@@ -132,14 +132,14 @@ def rotation_z_to_xyzw(axis) -> np.ndarray:
     Rerun's cylinders have their axis along their local z.
     """
     a = np.asarray(axis, dtype=float)
-    a = a / np.linalg.norm(a)
+    a = a / norm3(a)
     z = np.array([0.0, 0.0, 1.0])
-    cos_angle = float(np.dot(z, a))
+    cos_angle = float(a[2])
     if cos_angle < -1.0 + 1e-12:  # antiparallel: any perpendicular axis, half a turn
         return np.array([1.0, 0.0, 0.0, 0.0])
     # Half-angle form: q = (z x a, 1 + z.a), normalised; exact for a = z too.
     q = np.r_[np.cross(z, a), 1.0 + cos_angle]
-    return q / np.linalg.norm(q)
+    return q / math.sqrt(float((q * q).sum()))
 
 
 def blueprint(paths: set[str]) -> rrb.Blueprint:

@@ -11,6 +11,10 @@ import math
 
 import numpy as np
 
+from controllers.ephemeris import matrix_to_quat_wxyz as shepperd_quat_wxyz
+from controllers.smallmat import mat_mat3
+from controllers import elementwise
+
 
 def quat_mul_wxyz(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p q of scalar-first quaternions, shape (..., 4)."""
@@ -38,20 +42,19 @@ def quat_to_matrix_wxyz(q: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
-    """Scalar-first, scalar-positive unit quaternions of rotation matrices (..., 3, 3)."""
-    from scipy.spatial.transform import Rotation
+    """Scalar-first, scalar-positive unit quaternions of rotation matrices (..., 3, 3).
 
-    xyzw = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_quat()
-    q = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
-    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
-    return q.reshape(*rot.shape[:-2], 4)
+    Shepperd's method, as the flight software's ephemeris computes it (one implementation).
+    """
+    rot = np.asarray(rot, dtype=float)
+    return shepperd_quat_wxyz(rot.reshape(-1, 3, 3)).reshape(*rot.shape[:-2], 4)
 
 
 def euler321_from_matrix(rot_bo: np.ndarray) -> np.ndarray:
     """Yaw, pitch, roll [rad] (..., 3) with R_BO = Rz(yaw) Ry(pitch) Rx(roll)."""
-    yaw = np.arctan2(rot_bo[..., 1, 0], rot_bo[..., 0, 0])
-    pitch = -np.arcsin(np.clip(rot_bo[..., 2, 0], -1.0, 1.0))
-    roll = np.arctan2(rot_bo[..., 2, 1], rot_bo[..., 2, 2])
+    yaw = elementwise.arctan2(rot_bo[..., 1, 0], rot_bo[..., 0, 0])
+    pitch = -elementwise.arcsin(np.clip(rot_bo[..., 2, 0], -1.0, 1.0))
+    roll = elementwise.arctan2(rot_bo[..., 2, 1], rot_bo[..., 2, 2])
     return np.stack([yaw, pitch, roll], axis=-1)
 
 
@@ -61,7 +64,7 @@ def matrix_from_euler321(yaw: float, pitch: float, roll: float) -> np.ndarray:
     rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
+    return mat_mat3(mat_mat3(rz, ry), rx)
 
 
 def cross3(a, b) -> np.ndarray:

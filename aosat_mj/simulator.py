@@ -51,6 +51,7 @@ from aosat_mj.state import free_joint_adr, initial_motion, release, set_rigid_mo
 from aosat_mj.summary import FlightLog, run_summary
 from controllers.base import ZERO3, Controller, SensorReadings
 from controllers.flight import as_flight_software
+from controllers.smallmat import mat_vec3, norm3
 
 _INTEGRATORS = {
     "RK4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -388,12 +389,12 @@ class Simulator:
         s.omega_body = d.qvel[self._bus_dadr + 3:self._bus_dadr + 6].copy()
         s.wheel_speed = float(d.qvel[a.rotor_dof_id])
         if not self._rigid:
-            s.omega_world = s.rot_bi @ s.omega_body
+            s.omega_world = mat_vec3(s.rot_bi, s.omega_body)
             s.rotor_angle = self.loose_ledger.price_work(s.omega_world, s.wheel_speed)
         rows, i = self.environment.rows, s.row
         s.b_eci = rows["b_eci_t"][i]
-        s.b_body = s.rot_ib @ s.b_eci
-        s.sun_body = s.rot_ib @ rows["sun_eci"][i]
+        s.b_body = mat_vec3(s.rot_ib, s.b_eci)
+        s.sun_body = mat_vec3(s.rot_ib, rows["sun_eci"][i])
         s.eclipse = bool(rows["eclipse"][i])
         s.r_eci = rows["r_eci_m"][i]
         s.q_bi = d.qpos[self._bus_qadr + 3:self._bus_qadr + 7]
@@ -404,11 +405,11 @@ class Simulator:
         rows, i = self.environment.rows, s.row
         if self._oracle is not None:
             self._oracle.set_truth(quat_conj_mul_wxyz(rows["q_oi_wxyz"][i], s.q_bi), s.q_bi.copy(),
-                                   s.rot_ib @ rows["omega_oi_eci_rad_s"][i])
+                                   mat_vec3(s.rot_ib, rows["omega_oi_eci_rad_s"][i]))
         nadir = earth_radius = None
         if self.sensors.star_tracker is not None:  # its Earth exclusion
-            r = math.sqrt(float(s.r_eci @ s.r_eci))
-            nadir, earth_radius = s.rot_ib @ (s.r_eci / -r), math.asin(min(1.0, R_EARTH_EQ_M / r))
+            r = norm3(s.r_eci)
+            nadir, earth_radius = mat_vec3(s.rot_ib, s.r_eci / -r), math.asin(min(1.0, R_EARTH_EQ_M / r))
         return self.sensors.read(
             t_s=s.t, omega_body_rad_s=s.omega_body, b_body_t=s.b_body, sun_body=s.sun_body,
             eclipse=s.eclipse, wheel_speed_rad_s=s.wheel_speed, dt_s=self.control_period_s,
@@ -445,22 +446,22 @@ class Simulator:
         elif self._rigid:
             # Rigid: the per-body wrenches would sum exactly to the rigid-body torque about
             # the centre of mass, and nothing else moves.
-            gg = disturbances.gravity_gradient_torque_rigid_nm(s.rot_ib @ s.r_eci,
+            gg = disturbances.gravity_gradient_torque_rigid_nm(mat_vec3(s.rot_ib, s.r_eci),
                                                                self.rigid_ledger.inertia_body_kgm2)
         else:  # each grain where it is, the rigid tree as one wrench on the bus
             gg = self._mass.gravity_gradient(s.r_eci, xfrc)
         drag, srp, res = self.disturbances.couples_body_nm(
-            s.rot_ib @ rows["v_rel_eci_m_s"][i], float(rows["density_kg_m3"][i]), s.sun_body, s.eclipse,
-            s.b_body, s.com_body)
+            mat_vec3(s.rot_ib, rows["v_rel_eci_m_s"][i]), float(rows["density_kg_m3"][i]), s.sun_body,
+            s.eclipse, s.b_body, s.com_body)
         s.torques = (gg, drag, srp, res)
         # Drag, SRP and the residual dipole act on the bus as couples: the orbit is
         # analytic, so their (1e-5 N) net forces are left out.
         s.tau_couple = drag + srp + res
         if self._rigid:
             s.tau_couple = s.tau_couple + gg
-            xfrc[a.bus_body_id, 3:] = s.rot_bi @ s.tau_couple
+            xfrc[a.bus_body_id, 3:] = mat_vec3(s.rot_bi, s.tau_couple)
         else:
-            xfrc[a.bus_body_id, 3:] += s.rot_bi @ s.tau_couple
+            xfrc[a.bus_body_id, 3:] += mat_vec3(s.rot_bi, s.tau_couple)
 
     def _apply(self, s: _Step) -> None:
         """Hold the commands over the control period: coils, motor, bearing friction, step size."""
@@ -515,11 +516,11 @@ class Simulator:
         """The external torque on the system over the period, world axes [N m], for the impulse."""
         gg = s.torques[0]
         tau_ext_body = s.tau_couple if self._rigid else s.tau_couple + gg
-        tau_ext_world = s.rot_bi @ tau_ext_body
+        tau_ext_world = mat_vec3(s.rot_bi, tau_ext_body)
         if s.dipole is not ZERO3:
             # The coils' torque turns with the body within the hold: its mean is (R A m) x B,
             # A the mean rotation over the period at the current rate.
-            m_world = s.rot_bi @ mean_rotation_applied(s.omega_body, self.control_period_s, s.dipole)
+            m_world = mat_vec3(s.rot_bi, mean_rotation_applied(s.omega_body, self.control_period_s, s.dipole))
             tau_ext_world = tau_ext_world + cross3(m_world, s.b_eci)
         return tau_ext_world
 

@@ -16,6 +16,7 @@ from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.loose_ledger import LooseMass
 from aosat_mj.model import AosatModel, system_inertia_world
 from aosat_mj.rotations import matrix_from_euler321, matrix_to_quat_wxyz
+from controllers.smallmat import mat_mat3, mat_vec3, norm3, solve3
 
 
 def free_joint_adr(model: mujoco.MjModel, body_id: int) -> tuple[int, int]:
@@ -33,15 +34,15 @@ def set_rigid_motion(model: mujoco.MjModel, data: mujoco.MjData, aosat: AosatMod
     com_ref = system_inertia_world(model, data)[1]
     bus_qadr, bus_dadr = free_joint_adr(model, aosat.bus_body_id)
     q_bi = matrix_to_quat_wxyz(rot_bi)
-    data.qpos[bus_qadr:bus_qadr + 3] = -rot_bi @ com_ref
+    data.qpos[bus_qadr:bus_qadr + 3] = -mat_vec3(rot_bi, com_ref)
     data.qpos[bus_qadr + 3:bus_qadr + 7] = q_bi
-    omega_world = rot_bi @ omega_body_rad_s
+    omega_world = mat_vec3(rot_bi, omega_body_rad_s)
     data.qvel[bus_dadr:bus_dadr + 3] = np.cross(omega_world, data.qpos[bus_qadr:bus_qadr + 3])
     data.qvel[bus_dadr + 3:bus_dadr + 6] = omega_body_rad_s
     data.qvel[aosat.rotor_dof_id] = wheel_speed_rad_s
     for b in aosat.particle_body_ids:
         qadr, dadr = free_joint_adr(model, b)
-        data.qpos[qadr:qadr + 3] = rot_bi @ (model.body_pos[b] - com_ref)
+        data.qpos[qadr:qadr + 3] = mat_vec3(rot_bi, model.body_pos[b] - com_ref)
         data.qpos[qadr + 3:qadr + 7] = q_bi
         data.qvel[dadr:dadr + 3] = np.cross(omega_world, data.qpos[qadr:qadr + 3])
         data.qvel[dadr + 3:dadr + 6] = omega_body_rad_s
@@ -54,10 +55,10 @@ def initial_motion(scenario: Scenario, rot_oi: np.ndarray,
     from ``initial.euler321_bo_deg`` relative to the orbit frame (R_OI ``rot_oi`` at t = 0)
     and ``initial.omega_body_rpm``, relative to ECI or, with ``rate_frame = "orbit"``, to O."""
     init = scenario.initial
-    rot_bi = rot_oi @ matrix_from_euler321(*np.deg2rad(init.euler321_bo_deg))
+    rot_bi = mat_mat3(rot_oi, matrix_from_euler321(*np.deg2rad(init.euler321_bo_deg)))
     omega_body = np.asarray(init.omega_body_rpm) * RAD_S_PER_RPM
     if init.rate_frame == "orbit":
-        omega_body = omega_body + rot_bi.T @ omega_oi_eci_rad_s
+        omega_body = omega_body + mat_vec3(rot_bi.T, omega_oi_eci_rad_s)
     return rot_bi, omega_body
 
 
@@ -84,7 +85,7 @@ def release(old_model: mujoco.MjModel, old_data: mujoco.MjData, old_aosat: Aosat
     spin = float(old_data.qvel[old_aosat.rotor_dof_id])
     rotor_angle = float(old_data.qpos[old_model.jnt_qposadr[old_model.joint("rw_hinge").id]])
     ja = rotor_axial_kgm2
-    h_old = rot @ (inertia_body_kgm2 @ omega_body + np.array([ja * spin, 0.0, 0.0]))
+    h_old = mat_vec3(rot, mat_vec3(inertia_body_kgm2, omega_body) + np.array([ja * spin, 0.0, 0.0]))
     q_bi = old_data.qpos[bus_qadr + 3:bus_qadr + 7].copy()
 
     m, d, a = model, data, aosat
@@ -95,7 +96,7 @@ def release(old_model: mujoco.MjModel, old_data: mujoco.MjData, old_aosat: Aosat
     d.qpos[m.jnt_qposadr[m.joint("rw_hinge").id]] = rotor_angle
     for body in a.particle_body_ids:
         qadr, _ = free_joint_adr(m, body)
-        d.qpos[qadr:qadr + 3] = d.qpos[bus_qadr:bus_qadr + 3] + rot @ m.body_pos[body]
+        d.qpos[qadr:qadr + 3] = d.qpos[bus_qadr:bus_qadr + 3] + mat_vec3(rot, m.body_pos[body])
         d.qpos[qadr + 3:qadr + 7] = q_bi
     mujoco.mj_kinematics(m, d)
     mass.update()
@@ -106,12 +107,12 @@ def release(old_model: mujoco.MjModel, old_data: mujoco.MjData, old_aosat: Aosat
     mujoco.mj_kinematics(m, d)
     mass.update()
     x_cm, j_new = mass.x_cm_world_m, mass.inertia_world_kgm2()
-    omega_world = np.linalg.solve(j_new, h_old - rot @ np.array([ja * spin, 0.0, 0.0]))
-    omega_body_new = rot.T @ omega_world
+    omega_world = solve3(j_new, h_old - mat_vec3(rot, (ja * spin, 0.0, 0.0)))
+    omega_body_new = mat_vec3(rot.T, omega_world)
     for body in (a.bus_body_id, *a.particle_body_ids):
         qadr, dadr = free_joint_adr(m, body)
         d.qvel[dadr:dadr + 3] = np.cross(omega_world, d.qpos[qadr:qadr + 3] - x_cm)
         d.qvel[dadr + 3:dadr + 6] = omega_body_new
     d.qvel[a.rotor_dof_id] = spin
     mujoco.mj_forward(m, d)
-    return float(np.linalg.norm(omega_body_new - omega_body))
+    return norm3(omega_body_new - omega_body)

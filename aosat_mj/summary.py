@@ -9,6 +9,7 @@ import numpy as np
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.metrics import knowledge_metrics, requirement_metrics, spin_quality_metrics
+from controllers.smallmat import norm3
 
 
 @dataclass
@@ -43,8 +44,8 @@ def momentum_drift_rel(records: dict[str, np.ndarray], impulse_eci_nms: np.ndarr
     h0 = records["h_total_eci_nms"][0] if n else np.zeros(3)
     parts = sum(np.linalg.norm(records[f"h_{p}_eci_nms"], axis=1)
                 for p in ("bus", "wheel", "regolith")) if n else np.zeros(1)
-    scale = max(np.linalg.norm(h0), np.linalg.norm(impulse_eci_nms), float(np.max(parts)), 1e-300)
-    return float(np.linalg.norm(h_end - h0 - impulse_eci_nms) / scale)
+    scale = max(norm3(h0), norm3(impulse_eci_nms), float(np.max(parts)), 1e-300)
+    return norm3(h_end - h0 - impulse_eci_nms) / scale
 
 
 def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightLog,
@@ -64,8 +65,8 @@ def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightL
         "scenario": sc.scenario.name,
         "seed": sc.scenario.seed,
         "duration_s": t_end,
-        "final_rate_rad_s": float(np.linalg.norm(omega[-1])) if n else None,
-        "final_rate_bo_rad_s": float(np.linalg.norm(records["omega_bo_body_rad_s"][-1])) if n else None,
+        "final_rate_rad_s": norm3(omega[-1]) if n else None,
+        "final_rate_bo_rad_s": norm3(records["omega_bo_body_rad_s"][-1]) if n else None,
         "final_wheel_speed_rpm": float(records["wheel_speed_rpm"][-1]) if n else None,
         "angular_momentum_drift_rel": momentum_drift_rel(records, log.impulse_eci_nms),
         "momentum_drift_max_rel": log.momentum_drift_max,

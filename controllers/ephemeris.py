@@ -35,6 +35,8 @@ import math
 import numpy as np
 
 from controllers.checks import is_real, reject
+from controllers import elementwise
+from controllers.smallmat import dot3, norm3
 from controllers.spherical_harmonics import field_ecef_t
 
 # Constants the flight software carries (its own copy: it imports no simulation code).
@@ -67,7 +69,7 @@ def gmst_rad(jd_ut1):
     """
     t = (np.asarray(jd_ut1, dtype=float) - JD_J2000) / 36525.0
     seconds = (67310.54841 + (876600.0 * 3600.0 + 8640184.812866) * t
-               + 0.093104 * t**2 - 6.2e-6 * t**3)
+               + 0.093104 * t * t - 6.2e-6 * elementwise.cube(t))
     return (np.mod(seconds, SECONDS_PER_DAY) * (_TWO_PI / SECONDS_PER_DAY))[()]
 
 
@@ -226,8 +228,8 @@ class KeplerOrbit:
         self.r0_eci_m = np.array(r0_eci_m, dtype=float)
         self.v0_eci_m_s = np.array(v0_eci_m_s, dtype=float)
         self.mu_m3_s2 = mu = float(mu_m3_s2)
-        r0 = float(np.linalg.norm(self.r0_eci_m))
-        energy = 0.5 * float(self.v0_eci_m_s @ self.v0_eci_m_s) - mu / r0  # [J/kg] vis-viva
+        r0 = norm3(self.r0_eci_m)
+        energy = 0.5 * dot3(self.v0_eci_m_s, self.v0_eci_m_s) - mu / r0  # [J/kg] vis-viva
         self.r0_m = r0
         self.specific_energy_j_kg = energy
         self.semi_major_axis_m = a = -mu / (2.0 * energy)
@@ -235,7 +237,7 @@ class KeplerOrbit:
         self.period_s = _TWO_PI / n
         # e cos E0 = 1 - r0/a and e sin E0 = r0.v0 / sqrt(mu a), E0 the eccentric anomaly at t = 0.
         self._ec = 1.0 - r0 / a
-        self._es = float(self.r0_eci_m @ self.v0_eci_m_s) / math.sqrt(mu * a)
+        self._es = dot3(self.r0_eci_m, self.v0_eci_m_s) / math.sqrt(mu * a)
         self.eccentricity = math.hypot(self._ec, self._es)
         self._ecc_anom0 = math.atan2(self._es, self._ec)
         self._mean_anom0 = self._ecc_anom0 - self._es  # Kepler's equation at t = 0
@@ -370,15 +372,14 @@ class OnboardEphemeris:
                    "(1950 to 2050, where the low-precision Sun holds)")
         r0 = _check_vector("r0_eci_m", r0_eci_m, "a finite ECI position (3,) [m]")
         v0 = _check_vector("v0_eci_m_s", v0_eci_m_s, "a finite ECI velocity (3,) [m/s]")
-        if not float(np.linalg.norm(r0)) > R_EARTH_EQ_M:
+        if not norm3(r0) > R_EARTH_EQ_M:
             reject(_SECTION, "r0_eci_m", _shown(r0_eci_m),
                    f"a position above the Earth's surface, |r| > {R_EARTH_EQ_M:.0f} m")
-        v_escape = math.sqrt(2.0 * MU_EARTH_M3_S2 / float(np.linalg.norm(r0)))
-        if not float(np.linalg.norm(v0)) < v_escape:
+        v_escape = math.sqrt(2.0 * MU_EARTH_M3_S2 / norm3(r0))
+        if not norm3(v0) < v_escape:
             reject(_SECTION, "v0_eci_m_s", _shown(v0_eci_m_s),
                    f"a bound (elliptic) orbit, |v| < escape speed {v_escape:.1f} m/s")
-        if not float(np.linalg.norm(np.cross(r0, v0))) > 1e-9 * float(np.linalg.norm(r0) *
-                                                                    np.linalg.norm(v0)):
+        if not norm3(np.cross(r0, v0)) > 1e-9 * norm3(r0) * norm3(v0):
             reject(_SECTION, "v0_eci_m_s", _shown(v0_eci_m_s), "a velocity not along r0 (the orbit "
                    "frame needs an orbit normal)")
         if not (is_real(control_period_s) and control_period_s > 0.0):

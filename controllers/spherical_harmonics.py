@@ -39,6 +39,8 @@ import math
 
 import numpy as np
 
+from controllers.smallmat import matmul
+
 REFERENCE_RADIUS_M = 6371.2e3  # [m] IGRF reference sphere (not the mean radius, 6371.0 km)
 
 # Rows of the contraction (see _weights): radial m = 0 terms; radial m >= 1 terms (times
@@ -138,7 +140,7 @@ def _block_ecef_nt(r: np.ndarray, n_max: int, weights: list[np.ndarray]) -> np.n
         np.multiply(v if n > 1 else ratio, f_prev[n - 1], out=f_n[n])
         if n > 1:
             f_n[n] *= sectoral[n]
-        out += weights[n] @ (cs[:, :n + 1] * f_n).reshape(2 * n + 2, -1)
+        out += matmul(weights[n], (cs[:, :n + 1] * f_n).reshape(2 * n + 2, -1))
         f_prev2, f_prev = f_prev[:n], f_n
     b_r = out[_R_ONE] + st * out[_R_SIN]
     b_theta = (ratio * out[_T_RATIO] - ct * out[_T_COS]

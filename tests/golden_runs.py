@@ -6,13 +6,17 @@ few decimated rows of every float record so that a mismatch says by how much.
 Regenerate with ``python tests/golden_runs.py`` when a change is meant to alter
 results, and say so in the commit.
 
-Bits are reproducible on one platform only: the last bit of a sine, a sum or
-a contact solve depends on the CPU's instruction set and on the libraries'
-builds (measured: two x86-64 machines with the same wheels differ by 1 ulp in
-the field after one step). Each file records the platform it was made on
-(``platform_id``); on another, the test compares the decimated samples within
-a rounding-level tolerance instead, and skips the runs with a loose bed,
-whose contacts are chaotic (an ulp grows to degrees in seconds).
+What fixes the bits (docs/validation.md, "Bits across machines"): the machine's
+architecture, the C library and whether its maths takes the fused multiply-add
+variants (glibc picks them on CPUs with FMA and AVX2), and the releases of Python,
+NumPy, SciPy and MuJoCo. Not the BLAS kernel, nor NumPy's SIMD level: no BLAS or
+LAPACK call and no dispatched transcendental loop is on a run's path
+(``controllers.smallmat``, ``controllers.elementwise``), so the CPU's model does not
+enter. Each file records the platform it was made on (``platform_id``); where that
+is the platform here, every record must match bit for bit. On another, the rigid
+runs are compared within a rounding-level tolerance, and the loose-bed runs, whose
+contacts are chaotic (an ulp grows to degrees in seconds), by what is not chaotic:
+the conservation checks, the ledger and summary statistics within stated bands.
 """
 
 from __future__ import annotations
@@ -95,18 +99,24 @@ def _plain(value):
 
 
 def platform_id() -> str:
-    """The CPU, the C library and the numerical libraries' versions: what fixes the last bits."""
+    """What fixes the last bits of a run: the architecture, the C library's maths and the releases."""
     import mujoco
     import scipy
 
-    cpu = platform.processor() or platform.machine()
+    libc = " ".join(platform.libc_ver()) or "libc unknown"
+    python = ".".join(platform.python_version_tuple()[:2])
+    return (f"{platform.machine()} {'fma' if _libm_takes_fma() else 'no-fma'} | {libc} | python {python} | "
+            f"numpy {np.__version__} scipy {scipy.__version__} mujoco {mujoco.__version__}")
+
+
+def _libm_takes_fma() -> bool:
+    """Whether the CPU has FMA and AVX2, for which glibc's libm runs its fused variants."""
     try:
         with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
     except OSError:
-        pass
-    return (f"{platform.machine()} {cpu} | {' '.join(platform.libc_ver())} | numpy {np.__version__} "
-            f"scipy {scipy.__version__} mujoco {mujoco.__version__}")
+        return False
+    return "fma" in flags and "avx2" in flags
 
 
 def fly(name: str) -> dict:

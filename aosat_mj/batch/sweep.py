@@ -303,7 +303,7 @@ def _draw(d: Mapping, rng: np.random.Generator) -> Any:
     # choice
     values = d["values"]
     weights = d.get("weights")
-    p = None if weights is None else np.asarray(weights) / sum(weights)
+    p = None if weights is None else np.asarray(weights) / math.fsum(weights)
     return values[int(rng.choice(len(values), p=p))]
 
 

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from aosat_mj.errors import require
+from controllers.smallmat import mat_mat3, norm3
 
 MU0_OVER_4PI = 1e-7  # [T m / A] mu_0 / (4 pi), SI (exact before 2019; 1e-10 relative since)
 
@@ -105,12 +106,12 @@ def rotation_matrix(rotation_vector_rad) -> np.ndarray:
     R v turns v by |r| about r / |r| (right hand); R = I exactly for r = 0.
     """
     r = np.asarray(rotation_vector_rad, dtype=float)
-    angle = float(np.linalg.norm(r))
+    angle = norm3(r)
     if angle == 0.0:
         return np.eye(3)
     k = r / angle
     kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * kx + (1.0 - math.cos(angle)) * (kx @ kx)
+    return np.eye(3) + math.sin(angle) * kx + (1.0 - math.cos(angle)) * mat_mat3(kx, kx)
 
 
 def mounting_matrix(misalignment_rad, scale_factor_error) -> np.ndarray:
@@ -155,7 +156,7 @@ def dipole_coupling_t_per_am2(r_m) -> tuple[float, ...]:
         coils' size; nearer, it is an order of magnitude only.
     """
     r = np.asarray(r_m, dtype=float)
-    dist = float(np.linalg.norm(r))
+    dist = norm3(r) if r.shape == (3,) else math.nan
     require(r.shape == (3,) and math.isfinite(dist) and dist > 0.0, "dipole_coupling.r_m",
             r_m.tolist() if isinstance(r_m, np.ndarray) else r_m,
             "a position: three finite numbers, not all zero [m]")

@@ -61,6 +61,7 @@ import math
 
 import numpy as np
 
+from controllers.smallmat import matmul
 from controllers.estimation.quaternion import (qconj, qmul, qnormalize, quat_from_rotvec,
                                                rotate_inverse, rotvec_from_quat)
 
@@ -162,10 +163,10 @@ class MultiplicativeEKF:
                       [2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)] + phi12[1],
                       [2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)] + phi12[2]])
         p = self.P
-        ap = a @ p
-        rate2 = sum(c * c for c in mean_rate)
+        ap = matmul(a, p)
+        rate2 = mean_rate[0] ** 2 + mean_rate[1] ** 2 + mean_rate[2] ** 2
         q11 = self._sv2 * t + self._su2 * t ** 3 / 3.0 + self._scale ** 2 * rate2 * t * t
-        p[:3, :3] = ap @ a.T
+        p[:3, :3] = matmul(ap, a.T)
         p[:3, 3:] = ap[:, 3:]
         q12, q22 = -0.5 * self._su2 * t * t, self._su2 * t
         for i in range(3):
@@ -255,7 +256,7 @@ class MultiplicativeEKF:
         mj = np.array([[mi[0] * j[k] + mi[1] * j[3 + k] + mi[2] * j[6 + k] for k in range(3)]
                        for mi in m])
         p_left = p[:, :3]
-        p = p - p_left @ mj @ p_left.T
+        p = p - matmul(matmul(p_left, mj), p_left.T)
         self.P = 0.5 * (p + p.T)
         turned = qmul(qconj(self._q_start), self.q_bi)  # the propagation so far this interval
         self.q_bi = qnormalize(qmul(self.q_bi, quat_from_rotvec(dx[:3])))

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from controllers.estimation.quaternion import matrix_from_quat, qmul, qnormalize, quat_from_matrix
+from controllers.smallmat import det3, dot3, inv3, mat_mat3, mat_vec3, norm3
 
 #: [rad] TRIAD's smallest angle between the two vectors (in body and in the reference
 #: frame). TRIAD's error about the first vector is the second vector's error divided
@@ -40,7 +41,7 @@ class DegenerateGeometryError(ValueError):
 
 def _unit(v, name: str) -> np.ndarray:
     v = np.asarray(v, dtype=float)
-    n = float(np.linalg.norm(v))
+    n = norm3(v) if v.shape == (3,) else math.nan
     if v.shape != (3,) or not (n > 0.0 and math.isfinite(n)):
         raise ValueError(f"{name} = {v!r} is not allowed: expected a finite nonzero 3-vector")
     return v / n
@@ -76,7 +77,7 @@ def triad(b1_body, b2_body, r1_ref, r2_ref, min_angle_rad: float = TRIAD_MIN_ANG
     frames = []
     for name, v1, v2 in (("body", b1, b2), ("reference", r1, r2)):
         c = np.cross(v1, v2)
-        sin_angle = float(np.linalg.norm(c))
+        sin_angle = norm3(c)
         if sin_angle < math.sin(min_angle_rad):
             angle = math.degrees(math.asin(min(sin_angle, 1.0)))
             raise DegenerateGeometryError(
@@ -84,7 +85,7 @@ def triad(b1_body, b2_body, r1_ref, r2_ref, min_angle_rad: float = TRIAD_MIN_ANG
                 f"{math.degrees(min_angle_rad):.3g} deg: the rotation about the first is undetermined")
         t2 = c / sin_angle
         frames.append(np.column_stack((v1, t2, np.cross(v1, t2))))
-    rot_bi = frames[1] @ frames[0].T  # maps the body triad onto the reference triad
+    rot_bi = mat_mat3(frames[1], frames[0].T)  # maps the body triad onto the reference triad
     return quat_from_matrix(rot_bi)
 
 
@@ -117,7 +118,7 @@ def davenport_matrix(b, r, w) -> np.ndarray:
     b = np.asarray(b, float)
     r = np.asarray(r, float)
     w = np.asarray(w, float)
-    bmat = (w[:, None] * r).T @ b
+    bmat = _attitude_profile(b, r, w)
     sigma = float(np.trace(bmat))
     z = (w[:, None] * np.cross(b, r)).sum(axis=0)
     k = np.empty((4, 4))
@@ -165,17 +166,17 @@ _FLIPS = (None, (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0)
 
 def _quest_unnormalised(b, r, w, max_iterations: int):
     """(gamma, x) of Shuster and Oh's QUEST, unnormalised: q ∝ (gamma, x)."""
-    bmat = (w[:, None] * r).T @ b
+    bmat = _attitude_profile(b, r, w)
     s = bmat + bmat.T
     sigma = float(np.trace(bmat))
     z = (w[:, None] * np.cross(b, r)).sum(axis=0)
     kappa = _trace_adj(s)
-    delta = float(np.linalg.det(s))
-    sz = s @ z
+    delta = det3(s)
+    sz = mat_vec3(s, z)
     a = sigma * sigma - kappa
-    bb = sigma * sigma + float(z @ z)
-    c = delta + float(z @ sz)
-    d = float(sz @ sz)
+    bb = sigma * sigma + dot3(z, z)
+    c = delta + dot3(z, sz)
+    d = dot3(sz, sz)
     lam = 1.0  # lambda_0 = sum w = 1: the largest eigenvalue is close below it
     for _ in range(max_iterations):
         f = ((lam * lam - (a + bb)) * lam - c) * lam + (a * bb + c * sigma - d)
@@ -187,14 +188,26 @@ def _quest_unnormalised(b, r, w, max_iterations: int):
     alpha = lam * lam - sigma * sigma + kappa
     beta = lam - sigma
     gamma = (lam + sigma) * alpha - delta
-    x = alpha * z + beta * sz + s @ sz
+    x = alpha * z + beta * sz + mat_vec3(s, sz)
     return gamma, x
+
+
+def _attitude_profile(b: np.ndarray, r: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """B = sum_i w_i r_i b_i^T (3, 3)."""
+    return np.einsum("k,ki,kj->ij", w, r, b)
 
 
 def _trace_adj(s: np.ndarray) -> float:
     """tr adj(S): the sum of the principal 2x2 minors (also for a singular S)."""
     return float(s[1, 1] * s[2, 2] - s[1, 2] * s[2, 1] + s[0, 0] * s[2, 2] - s[0, 2] * s[2, 0]
                  + s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0])
+
+
+def _flipped(r: np.ndarray, axis: int) -> np.ndarray:
+    """R_k r = 2 e_k (e_k . r) - r for each row of r (N, 3): the half turn about axis k."""
+    out = -r
+    out[:, axis] = r[:, axis]
+    return out
 
 
 def quest(b, r, w, max_iterations: int = 20):
@@ -217,9 +230,9 @@ def quest(b, r, w, max_iterations: int = 20):
     b, r, w = _inputs(b, r, w)
     best = None
     for flip in _FLIPS:
-        r_k = r if flip is None else 2.0 * np.outer(r @ np.array(flip[1:]), flip[1:]) - r
+        r_k = r if flip is None else _flipped(r, flip[1:].index(1.0))
         gamma, x = _quest_unnormalised(b, r_k, w, max_iterations)
-        size = math.sqrt(gamma * gamma + float(x @ x))
+        size = math.sqrt(gamma * gamma + dot3(x, x))
         if best is None or size > best[0]:
             best = (size, flip, (gamma, *x.tolist()))
     size, flip, q_k = best
@@ -239,5 +252,5 @@ def quest_covariance(b_body, sigma_rad) -> np.ndarray:
     b = np.asarray(b_body, float)
     b = b / np.linalg.norm(b, axis=1, keepdims=True)
     wts = 1.0 / np.asarray(sigma_rad, float) ** 2
-    info = wts.sum() * np.eye(3) - (wts[:, None] * b).T @ b
-    return np.linalg.inv(info)
+    info = wts.sum() * np.eye(3) - np.einsum("k,ki,kj->ij", wts, b, b)
+    return inv3(info)
