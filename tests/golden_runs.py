@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import platform
 import sys
 from pathlib import Path
@@ -110,13 +111,17 @@ def platform_id() -> str:
 
 
 def _libm_takes_fma() -> bool:
-    """Whether the CPU has FMA and AVX2, for which glibc's libm runs its fused variants."""
+    """Whether glibc's libm runs its fused multiply-add variants: on CPUs with FMA and AVX2,
+    unless ``GLIBC_TUNABLES`` masks either (``glibc.cpu.hwcaps=-AVX2,-FMA`` flies as an older CPU)."""
     try:
         with open("/proc/cpuinfo") as f:
             flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
     except OSError:
         return False
-    return "fma" in flags and "avx2" in flags
+    masked = {item.strip().lstrip("-").lower() for tunable in os.environ.get("GLIBC_TUNABLES", "").split(":")
+              if tunable.startswith("glibc.cpu.hwcaps=")
+              for item in tunable.split("=", 1)[1].split(",") if item.strip().startswith("-")}
+    return "fma" in flags and "avx2" in flags and not masked & {"fma", "avx2"}
 
 
 def fly(name: str) -> dict:

@@ -101,3 +101,18 @@ def _unwindowed_rows(records) -> int:
 
     t = records["t_s"]
     return int(np.searchsorted(t, t[-1] - 30.0))  # half of one 1 rpm period [s]
+
+
+def test_golden_files_hold_on_a_cpu_without_fma():
+    """The golden test as a machine without FMA runs it: glibc's maths takes its other variants,
+    the platform differs, and the comparison within rounding and bands must pass."""
+    from golden_runs import _libm_takes_fma
+
+    if platform.system() != "Linux" or not platform.libc_ver()[0] == "glibc" or not _libm_takes_fma():
+        pytest.skip("needs glibc on a CPU with FMA, whose maths a tunable can turn back")
+    env = dict(os.environ, GLIBC_TUNABLES="glibc.cpu.hwcaps=-AVX2,-FMA")
+    child = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                            str(Path(__file__).with_name("test_golden.py"))],
+                           env=env, capture_output=True, text=True, timeout=600)
+    assert child.returncode == 0, child.stdout[-3000:]
+    assert "skipped" not in child.stdout.splitlines()[-1], child.stdout[-1000:]  # every run compared
