@@ -12,6 +12,10 @@ class SimulationError(RuntimeError):
     """A run went unstable (MuJoCo warning or NaN); the message names the time."""
 
 
+class UserCodeError(SimulationError):
+    """A user's law or controller misbehaved in flight; the message names the time, mode and law."""
+
+
 def require(ok: bool, field_name: str, value: object, allowed: str) -> None:
     """Raise ConfigError "FIELD = VALUE is not allowed: expected ALLOWED" unless ``ok``."""
     if not ok:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from aosat_mj import constants, limits
 from aosat_mj.errors import require as _require
-from aosat_mj.plugins import check_factory_text
+from aosat_mj.plugins import USER_LAW_MODES, check_factory_text
 from controllers.laws import DETUMBLE_LAWS, NOMINAL_LAWS
 
 
@@ -103,6 +103,10 @@ class FlightSection:
         _within("flight.duty_cycle_steps", self.duty_cycle_steps, 2, 10_000, "control periods")
 
 
+#: The spin and de-spin modes' shipped law (Eqs. 17-18: the wheel drives the bus rate).
+WHEEL_RATE_LAW = "wheel_rate"
+
+
 @dataclass(frozen=True)
 class ControllerSection:
     """What flies.
@@ -110,26 +114,52 @@ class ControllerSection:
     ``acs``: the flight software, the mode manager with the law of each mode
     (gains in [detumble], [bdot], [bdot_bang_bang], [nominal], [spin], [despin],
     thresholds in [mode_manager], what it assumes of the spacecraft in [flight]);
+    any mode's law can be your own, ``<mode>_law = "python"`` with
+    ``<mode>_factory`` (``aosat_mj.plugins``), flying under the same mode manager.
     ``off``: actuators off; ``constant``: fixed commands; ``python``: your own
-    controller, made by ``factory`` (``aosat_mj.plugins``).
+    whole controller, made by ``factory``, under a manager that takes every
+    commanded mode and makes no transition of its own (no fail-safes).
     """
 
     type: str = "off"
     # for "acs": "momentum" (meets Table 1 req. 3), "momentum_bang_bang", "pd" (paper Eq. 14),
-    # "bdot_fd", "bdot_gyro", "bdot_bang_bang"
+    # "bdot_fd", "bdot_gyro", "bdot_bang_bang", or "python" (detumble_factory)
     detumble_law: str = "momentum"
-    nominal_law: str = "wheel_pitch"  # for "acs": "wheel_pitch" (meets req. 4) or "pd" (paper Eq. 14)
+    # for "acs": "wheel_pitch" (meets req. 4), "pd" (paper Eq. 14) or "python" (nominal_factory)
+    nominal_law: str = "wheel_pitch"
+    spin_law: str = WHEEL_RATE_LAW  # for "acs": "wheel_rate" (paper Eqs. 17-18, [spin]) or "python"
+    despin_law: str = WHEEL_RATE_LAW  # for "acs": "wheel_rate" (paper Eqs. 17-18, [despin]) or "python"
+    detumble_factory: str = ""  # for detumble_law = "python": "package.module:name" or "file.py:name"
+    nominal_factory: str = ""  # for nominal_law = "python"
+    spin_factory: str = ""  # for spin_law = "python"
+    despin_factory: str = ""  # for despin_law = "python"
     dipole_body_am2: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [A m^2] for "constant"
     wheel_torque_bus_nm: float = 0.0  # [N m] for "constant": torque on the bus about +x (paper's tau_rw)
     factory: str = ""  # for "python": "package.module:name" or "file.py:name", called as name(scenario)
-    parameters: tuple[float, ...] | None = None  # for "python": numbers the factory reads, in its order
+    parameters: tuple[float, ...] | None = None  # for "python" laws: numbers the factories read, in their order
+    law_budget_s: float = 1.0  # [s] wall-clock time a user's law may take in one call
 
     def __post_init__(self):
         _require(self.type in CONTROLLER_TYPES, "controller.type", self.type,
                  " or ".join(map(repr, CONTROLLER_TYPES)))
         if self.type == "python":
             check_factory_text(self.factory)
-        _require(self.nominal_law in NOMINAL_LAWS, "controller.nominal_law", self.nominal_law,
-                 " or ".join(map(repr, NOMINAL_LAWS)))
-        _require(self.detumble_law in DETUMBLE_LAWS, "controller.detumble_law", self.detumble_law,
-                 " or ".join(map(repr, DETUMBLE_LAWS)))
+        else:
+            _require(self.factory == "", "controller.factory", self.factory,
+                     f'"" unless controller.type = "python" (it is {self.type!r})')
+        laws = {"detumble": DETUMBLE_LAWS, "nominal": NOMINAL_LAWS, "spin": (WHEEL_RATE_LAW,),
+                "despin": (WHEEL_RATE_LAW,)}
+        for mode in USER_LAW_MODES:
+            law, factory = getattr(self, f"{mode}_law"), getattr(self, f"{mode}_factory")
+            _require(law in (*laws[mode], "python"), f"controller.{mode}_law", law,
+                     " or ".join(map(repr, (*laws[mode], "python"))))
+            if law == "python":
+                _require(self.type == "acs", f"controller.{mode}_law", law,
+                         f'a shipped law unless controller.type = "acs" (it is {self.type!r}): a whole '
+                         'controller of your own is controller.type = "python"')
+                check_factory_text(factory, f"controller.{mode}_factory")
+            else:
+                _require(factory == "", f"controller.{mode}_factory", factory,
+                         f'"" unless controller.{mode}_law = "python" (it is {law!r})')
+        _require(0.0 < self.law_budget_s <= 3600.0, "controller.law_budget_s", self.law_budget_s,
+                 "a wall-clock time in (0, 3600] s")

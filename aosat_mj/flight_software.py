@@ -28,7 +28,7 @@ from controllers.momentum import MomentumGains, momentum_gain_per_s
 from aosat_mj.environment import decimal_year_from_jd, julian_date_from_iso
 from aosat_mj.geomagnetic import igrf14_coefficients
 from aosat_mj.oracle import TruthNavigator
-from aosat_mj.plugins import build_user_controller
+from aosat_mj.plugins import build_user_controller, build_user_law
 from aosat_mj.orbit import TwoBodyOrbit, mean_motion_rad_s
 from aosat_mj.orbit_environment import orbit_elements
 from controllers.flight import FlightSoftware, Navigator, as_flight_software
@@ -108,22 +108,24 @@ def build_flight_software(scenario: Scenario) -> FlightSoftware:
 
     "acs": the mode manager (thresholds from ``[mode_manager]``, the spin
     target from ``[spin]``, the wheel's top speed from ``[flight]``) with the
-    law of each mode; "python": what ``controller.factory`` makes
-    (``aosat_mj.plugins``); "constant": fixed commands; "off": actuators off.
+    law of each mode (a user's own where ``<mode>_law = "python"``); "python":
+    what ``controller.factory`` makes (``aosat_mj.plugins``); "constant": fixed commands; "off": actuators off.
     The last three fly under a manager that takes every commanded mode
     (unless the factory returns a whole ``FlightSoftware``).
     """
     c = scenario.controller
     if c.type == "acs":
         gains = flight_gains(scenario)
-        laws = {
-            "detumble": make_law("detumble", detumble=c.detumble_law,
-                                 gains=gains[gains_section(DETUMBLE_LAWS[c.detumble_law])]),
-            "nominal": make_law("nominal", nominal=c.nominal_law,
-                                gains=gains[gains_section(NOMINAL_LAWS[c.nominal_law])]),
-            "spin": make_law("spin", gains=gains["spin"]),
-            "despin": make_law("despin", gains=gains["despin"]),
+        shipped = {
+            "detumble": lambda: make_law("detumble", detumble=c.detumble_law,
+                                         gains=gains[gains_section(DETUMBLE_LAWS[c.detumble_law])]),
+            "nominal": lambda: make_law("nominal", nominal=c.nominal_law,
+                                        gains=gains[gains_section(NOMINAL_LAWS[c.nominal_law])]),
+            "spin": lambda: make_law("spin", gains=gains["spin"]),
+            "despin": lambda: make_law("despin", gains=gains["despin"]),
         }
+        laws = {mode: build_user_law(scenario, mode) if getattr(c, f"{mode}_law") == "python" else make()
+                for mode, make in shipped.items()}
         manager = ModeManager(scenario.mode_manager, initial_mode=scenario.initial.mode,
                               spin_rate_rpm=scenario.spin.spin_rate_rpm,
                               wheel_max_speed_rpm=scenario.flight.wheel_max_speed_rpm)

@@ -34,7 +34,7 @@ from aosat_mj.coils import MagnetorquerCoils, mean_rotation_applied
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.constants import R_EARTH_EQ_M, RAD_S_PER_RPM
 from aosat_mj.disturbances import DisturbanceModels
-from aosat_mj.errors import SimulationError
+from aosat_mj.errors import SimulationError, UserCodeError
 from aosat_mj.flight_software import build_coil_driver, build_flight_software, build_navigator
 from aosat_mj.health import (
     MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, check_contained, check_stable,
@@ -44,6 +44,7 @@ from aosat_mj.ledger import RigidLedger
 from aosat_mj.loose_ledger import LooseLedger
 from aosat_mj.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
 from aosat_mj.oracle import TruthNavigator
+from aosat_mj.plugins import LawError
 from aosat_mj.orbit_environment import OrbitEnvironment
 from aosat_mj.rotations import cross3, quat_conj_mul_wxyz
 from aosat_mj.sensors import SensorSuite
@@ -269,6 +270,7 @@ class Simulator:
                         i_rec += 1
                     self._check_health(k, last)  # after the record: a stopped run keeps the bad state
                     if last:
+                        log.ended_by = "duration" if k == n_steps else "stop_on_mode"
                         break
                     self._impulse_eci_nms += tau_ext_world * self.control_period_s
                     log.physics_steps += self._nstep_next
@@ -277,6 +279,7 @@ class Simulator:
                         bar.update(1000)
             except SimulationError as exc:
                 log.error = str(exc)
+                log.ended_by = "user_code" if isinstance(exc, UserCodeError) else "unstable"
         return i_rec
 
     def _physics_step(self, k: int, warnings: list[str]) -> None:
@@ -337,7 +340,10 @@ class Simulator:
         """
         s = self._begin_step(k, i_rec)
         readings = self._sense(s)
-        cmd = self.flight(readings)
+        try:
+            cmd = self.flight(readings)
+        except LawError as exc:  # the user's code: the run ends here, its records kept
+            raise UserCodeError(f"t = {s.t:.3f} s, mode {self.flight.mode}: {exc}") from None
         s.readings = readings
         self._actuate(s, cmd)
         self._disturb(s)

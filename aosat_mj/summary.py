@@ -20,6 +20,7 @@ class FlightLog:
     impulse_eci_nms: np.ndarray = field(default_factory=lambda: np.zeros(3))  # external torques' impulse
     physics_steps: int = 0
     error: str | None = None
+    ended_by: str = "duration"  # "duration", "stop_on_mode", "unstable" or "user_code" (see ``error``)
     final_mode: str = ""
     transitions: list[dict] = field(default_factory=list)
     refused: list[dict] = field(default_factory=list)
@@ -85,6 +86,7 @@ def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightL
         "wheel_momentum_trip_nms": (sc.mode_manager.wheel_speed_limit_fraction * rotor_axial_kgm2
                                     * sc.flight.wheel_max_speed_rpm * RAD_S_PER_RPM),
         "error": log.error,
+        "ended_by": log.ended_by,
     }
     if n:
         summary.update(knowledge_metrics(records, MODES))

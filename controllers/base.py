@@ -91,6 +91,24 @@ class ActuatorCommand:
     def __post_init__(self):
         if self.dipole_body_am2 is not None and self.torque_body_nm is not None:
             raise ValueError("give the magnetorquers a dipole or a torque, not both")
+        for name in ("dipole_body_am2", "torque_body_nm"):
+            value = getattr(self, name)
+            if value is not None and not (type(value) is np.ndarray and value.shape == (3,)
+                                          and value.dtype == np.float64):
+                try:
+                    array = np.asarray(value, dtype=float)
+                except (TypeError, ValueError):
+                    array = None
+                if array is None or array.shape != (3,):
+                    raise ValueError(f"ActuatorCommand.{name} = {value!r} is not allowed: expected None "
+                                     "or three numbers, body axes")
+                object.__setattr__(self, name, array)
+        torque = self.wheel_torque_bus_nm
+        if type(torque) is not float:
+            if isinstance(torque, bool) or not isinstance(torque, (int, float, np.floating, np.integer)):
+                raise ValueError(f"ActuatorCommand.wheel_torque_bus_nm = {torque!r} is not allowed: "
+                                 "expected a number [N m]")
+            object.__setattr__(self, "wheel_torque_bus_nm", float(torque))
 
 
 class Controller(Protocol):

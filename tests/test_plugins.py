@@ -82,7 +82,8 @@ def test_a_factory_by_module_path_and_the_python_api():
     by_name = load_scenario(str(EXAMPLE / "detumble.toml"),
                             ['controller.factory="examples.rate_damper.laws:make"'], duration_s=5.0)
     a = Simulator(by_name).run().summary
-    plain = load_scenario(str(EXAMPLE / "detumble.toml"), ["controller.type=off"], duration_s=5.0)
+    plain = load_scenario(str(EXAMPLE / "detumble.toml"), ["controller.type=off", 'controller.factory=""'],
+                          duration_s=5.0)
     b = Simulator(plain, controller=RateDamper(2e-4)).run().summary
     assert a["final_rate_rad_s"] == b["final_rate_rad_s"]
 

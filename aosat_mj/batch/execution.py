@@ -70,6 +70,7 @@ from aosat_mj.batch.results import (STATUSES, flatten_summary, read_json_object,
                                     run_name, write_results)
 from aosat_mj.batch.sweep import RunSpec, Sweep, load_sweep
 from aosat_mj.errors import ConfigError, one_line
+from aosat_mj.plugins import code_digest
 from aosat_mj.errors import require as _require
 
 DASK_CONNECT_TIMEOUT_S = 10.0  # [s] to reach a --scheduler before giving up
@@ -90,7 +91,8 @@ def run_one(spec: RunSpec) -> dict:
         return run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"),
                             time.perf_counter() - t0, {})
     error = summary.get("error")
-    return run_document(spec, "diverged" if error else "ok", error, time.perf_counter() - t0,
+    status = "ok" if not error else "failed" if summary.get("ended_by") == "user_code" else "diverged"
+    return run_document(spec, status, error, time.perf_counter() - t0,
                         flatten_summary(summary))
 
 
@@ -317,7 +319,22 @@ def _check_out_dir(out: Path, sweep: Sweep, resume: bool) -> dict | None:
                           f"{str(sha)[:12]}, not {sweep.sha256[:12]}): choose another folder")
     if not resume:
         raise ConfigError(f"--out = {str(out)!r} already holds this batch: use --resume to continue it")
+    then, now = meta.get("user_code", {}), user_code(sweep)
+    changed = sorted(k for k in set(then) | set(now) if then.get(k) != now.get(k))
+    if changed:
+        key = changed[0]
+        raise ConfigError(f"--resume refused: {key}'s code changed since the batch in {str(out)!r} began "
+                          f"(then {then.get(key, 'none')!r}, now {now.get(key, 'none')!r}): one table would "
+                          "hold two versions of the law; restore it or choose another folder")
     return meta
+
+
+def user_code(sweep: Sweep) -> dict[str, str]:
+    """The user code the sweep's runs fly, ``{factory field: "FILE sha256 ..."}`` (``plugins.code_digest``)."""
+    out: dict[str, str] = {}
+    for spec in sweep.runs:
+        out.update(code_digest(spec.scenario))
+    return out
 
 
 def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, workers: int | None = None,
@@ -359,7 +376,7 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
             meta = {"sweep": plan.resolved, "sweep_sha256": plan.sha256, "n_runs": len(plan.runs),
                     "master_seed": plan.resolved["seed"], "scenario": plan.scenario_ref,
                     "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                    "aosat_mj_version": __version__}
+                    "aosat_mj_version": __version__, "user_code": user_code(plan)}
             recording.write_json(out / "batch.json", meta)
         try:
             runs_dir.mkdir(exist_ok=True)

@@ -9,10 +9,13 @@ gyro's rate less the orbit frame's, which the onboard ephemeris gives in body
 axes through the estimate; before an estimate exists (``AD_NONE``) the orbit
 rate term is zero and the law damps omega_BI.
 
-Fly it with ``controller.type = "python"`` and
-``controller.factory = "examples.rate_damper.laws:make"`` (see
-``detumble.toml`` beside this file); ``controller.parameters = [k_d]``, k_d in
-N m s.
+Fly it as the de-tumble law of the shipped flight software, under its mode
+manager (``detumble_mode.toml`` beside this file: ``controller.type = "acs"``,
+``controller.detumble_law = "python"``, ``controller.detumble_factory =
+"examples/rate_damper/laws.py:make"``), or as a whole controller of its own
+with no mode manager (``detumble.toml``: ``controller.type = "python"``,
+``controller.factory``). Either way ``controller.parameters = [k_d]``, k_d in
+N m s. It serves both because its ``mode`` argument is optional.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ class RateDamper:
             raise ValueError(f"controller.parameters = [{kd_nms!r}] is not allowed: expected k_d > 0 N m s")
         self.kd_nms = float(kd_nms)
 
-    def __call__(self, nav: Navigation, mode: str) -> ActuatorCommand:
+    def __call__(self, nav: Navigation, mode: str | None = None) -> ActuatorCommand:
         omega_bo = nav.omega_body_rad_s - nav.omega_oi_body_rad_s  # [rad/s], B
         return ActuatorCommand(torque_body_nm=-self.kd_nms * omega_bo, wheel_torque_bus_nm=0.0)
 
