@@ -63,11 +63,42 @@ def _number(text: str) -> float:
     return value
 
 
+_DESCRIPTION = """AOSAT-1's attitude control in MuJoCo: fly scenarios and Monte Carlo batches, report them.
+
+Bad input is one line on stderr and exit code 2; a run that goes unstable, or
+whose user law misbehaves, exit code 3 (its records up to then are written); an
+output that cannot be written, exit code 4."""
+
+_EXAMPLES = {
+    None: "examples:\n  aosat-mj scenarios\n  aosat-mj run detumble --out out/ --rerun out/detumble.rrd\n"
+          "  aosat-mj batch detumble-mc --out mc/ --quick\n  aosat-mj report mc/",
+    "info": "examples:\n  aosat-mj info\n  aosat-mj info --particles 100 --json\n  aosat-mj info --envelope",
+    "run": "examples:\n  aosat-mj run detumble --out out/ --rerun out/detumble.rrd\n"
+           "  aosat-mj run spin --duration 120 --set spin.spin_rate_rpm=2 --out out/spin\n"
+           "  aosat-mj run my_scenario.toml --seed 7 --format npz --out out/mine",
+    "batch": "examples:\n  aosat-mj batch detumble-mc --out mc/ --quick\n"
+             "  aosat-mj batch pointing-mc --out pointing/ --workers 8 --set flight.field_degree=1\n"
+             "  aosat-mj batch pointing-mc --out pointing/ --resume",
+    "report": "examples:\n  aosat-mj report mc/\n  aosat-mj report mc/ --out mc/report --quiet",
+    "scenarios": "example:\n  aosat-mj scenarios",
+    "sweeps": "example:\n  aosat-mj sweeps",
+}
+
+
+def _add(sub, name: str, help_text: str):
+    return sub.add_parser(name, help=help_text, description=help_text[0].upper() + help_text[1:] + ".",
+                          epilog=_EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="aosat-mj", description=__doc__.splitlines()[0])
+    from aosat_mj import __version__
+
+    parser = _Parser(prog="aosat-mj", description=_DESCRIPTION, epilog=_EXAMPLES[None],
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"aosat-mj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    info = sub.add_parser("info", help="print the model's mass properties and wheel")
+    info = _add(sub, "info", "print the model's mass properties and wheel")
     info.add_argument("--particles", type=_count, default=0, metavar="N",
                       help="replace the stowed block by N loose particles (default 0: stowed)")
     info.add_argument("--radius-mm", type=_number, default=None,
@@ -82,8 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
     info.set_defaults(func=_cmd_info)
 
-    run = sub.add_parser("run", help="fly a scenario and write its records, summary and recording")
-    run.add_argument("scenario", help="a shipped scenario name (see --list) or a .toml file")
+    run = _add(sub, "run", "fly a scenario and write its records, summary and recording")
+    run.add_argument("scenario", help="a shipped scenario name (aosat-mj scenarios lists them) or a .toml file")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="override a scenario value, e.g. --set physics.timestep_s=0.005 (repeatable)")
     run.add_argument("--duration", type=_number, default=None, metavar="S",
@@ -101,10 +132,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     run.set_defaults(func=_cmd_run)
 
-    batch = sub.add_parser("batch", help="fly a sweep or Monte Carlo batch of runs in parallel")
-    batch.add_argument("sweep", help="a shipped sweep name (detumble-mc, pointing-mc, coil-size, knowledge-mc, "
-                                     "spin-mc, payload-envelope) or a sweep .toml file (format: "
-                                     "aosat_mj/batch/sweep.py)")
+    batch = _add(sub, "batch", "fly a sweep or Monte Carlo batch of runs in parallel")
+    batch.add_argument("sweep", help="a shipped sweep name (aosat-mj sweeps lists them) or a sweep .toml file "
+                                     "(its format: docs/monte-carlo.md)")
+    batch.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                       help="fix a scenario value in every run, over the sweep's [set], grid and dispersions "
+                            "(repeatable)")
     batch.add_argument("--out", required=True, metavar="DIR",
                        help="write batch.json, runs/run_NNNNNN.json and results.parquet here")
     batch.add_argument("--workers", type=_workers, default=None, metavar="N",
@@ -123,16 +156,18 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     batch.set_defaults(func=_cmd_batch)
 
-    report = sub.add_parser("report", help="statistics of a batch: percentiles, requirement "
-                                           "probabilities, worst cases, figures")
+    report = _add(sub, "report", "statistics of a batch: percentiles, requirement probabilities, worst "
+                                 "cases, figures")
     report.add_argument("directory", metavar="DIR", help="a batch folder (batch.json, results.parquet)")
     report.add_argument("--out", default=None, metavar="OUT",
                         help="write report.md, report.json and report_*.png here (default: DIR)")
     report.add_argument("--quiet", action="store_true", help="write the files only; print nothing")
     report.set_defaults(func=_cmd_report)
 
-    scenarios = sub.add_parser("scenarios", help="list the shipped scenarios")
+    scenarios = _add(sub, "scenarios", "list the shipped scenarios")
     scenarios.set_defaults(func=_cmd_scenarios)
+    sweeps = _add(sub, "sweeps", "list the shipped sweeps and Monte Carlo batches")
+    sweeps.set_defaults(func=_cmd_sweeps)
     return parser
 
 
@@ -270,8 +305,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--rerun = {args.rerun!r} is not allowed: expected a FILE.rrd (not a folder)")
         recording.check_output_dir(Path(args.rerun).parent, f"--rerun {args.rerun!r}: its folder")
     out = recording.check_output_dir(args.out) if args.out else None
-    summary = fly(scenario, out_dir=out, rrd=args.rerun, records_format=args.format, progress=not args.quiet,
-                  full_rate=args.full_rate)
+    summary = fly(scenario, out_dir=out, rrd=args.rerun, records_format=args.format,
+                  progress=not args.quiet and sys.stderr.isatty(), full_rate=args.full_rate)
     if not args.quiet:
         print(_run_line(summary))
     if summary["error"]:
@@ -291,7 +326,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     stats = run_batch(args.sweep, args.out, workers=args.workers, executor=args.executor,
                       scheduler=args.scheduler, resume=args.resume, quick=args.quick,
-                      save_records=args.save_records, save_rrd=args.save_rrd, progress=not args.quiet)
+                      save_records=args.save_records, save_rrd=args.save_rrd,
+                      progress=not args.quiet and sys.stderr.isatty(), overrides=args.overrides)
     if not args.quiet:
         print(batch_line(stats))
     return 0
@@ -307,5 +343,14 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     from aosat_mj.config import builtin_scenarios, load_scenario
 
     for name in builtin_scenarios():
-        print(f"{name:14s} {load_scenario(name).scenario.description}")
+        print(f"{name:18s} {load_scenario(name).scenario.description}")
+    return 0
+
+
+def _cmd_sweeps(args: argparse.Namespace) -> int:
+    from aosat_mj.batch.sweep import builtin_sweeps, load_sweep
+
+    for name in builtin_sweeps():
+        sweep = load_sweep(name)
+        print(f"{name:18s} {len(sweep.runs):5d} runs  {sweep.resolved.get('description', '')}")
     return 0

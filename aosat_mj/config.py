@@ -515,21 +515,27 @@ def load_scenario_dict(name_or_path: str) -> dict:
     return read_toml(find_toml(name_or_path, "scenario", scenarios_dir()), "scenario")
 
 
+def parse_override(item: str) -> tuple[str, str, Any]:
+    """``(section, key, value)`` of a ``--set section.key=value``; ``value`` a TOML value, or a bare string."""
+    path, sep, text = item.partition("=")
+    section, dot, key = path.strip().partition(".")
+    if not sep or not dot or not section or not key or "." in key:
+        raise ConfigError(f"--set {item!r} is not allowed: expected section.key=value, "
+                          "e.g. physics.timestep_s=0.005")
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()  # a bare word: a string such as controller.type=off
+    if section == "events":
+        raise ConfigError(f"--set {item!r} is not allowed: events are set in the scenario file")
+    return section, key, value
+
+
 def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
-    """Apply ``section.key=value`` overrides; ``value`` is a TOML value, or a bare string."""
+    """Apply ``section.key=value`` overrides (``parse_override``)."""
     data = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
     for item in overrides:
-        path, sep, text = item.partition("=")
-        section, dot, key = path.strip().partition(".")
-        if not sep or not dot or not section or not key or "." in key:
-            raise ConfigError(f"--set {item!r} is not allowed: expected section.key=value, "
-                              "e.g. physics.timestep_s=0.005")
-        try:
-            value = tomllib.loads(f"v = {text.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text.strip()  # a bare word: a string such as controller.type=off
-        if section == "events":
-            raise ConfigError(f"--set {item!r} is not allowed: events are set in the scenario file")
+        section, key, value = parse_override(item)
         table = data.setdefault(section, {})
         if not isinstance(table, dict):
             raise ConfigError(f"--set {item!r} is not allowed: [{section}] is not a table")

@@ -271,6 +271,9 @@ class Simulator:
                     self._check_health(k, last)  # after the record: a stopped run keeps the bad state
                     if last:
                         log.ended_by = "duration" if k == n_steps else "stop_on_mode"
+                        if bar is not None:  # a run stopped early fills its bar where it stopped
+                            bar.total = bar.n = max(k, 1)
+                            bar.refresh()
                         break
                     self._impulse_eci_nms += tau_ext_world * self.control_period_s
                     log.physics_steps += self._nstep_next

@@ -340,14 +340,16 @@ def user_code(sweep: Sweep) -> dict[str, str]:
 def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, workers: int | None = None,
               executor: str = "local", scheduler: str | None = None, resume: bool = False,
               quick: bool = False, save_records: bool = False, save_rrd: bool = False, progress: bool = True,
-              runner: Callable[[RunSpec], dict] = run_one, log: Callable[[str], None] | None = None) -> dict:
+              runner: Callable[[RunSpec], dict] = run_one, log: Callable[[str], None] | None = None,
+              overrides: Sequence[str] = ()) -> dict:
     """Run a sweep into folder ``out``; statistics of what was done.
 
     Everything that can be wrong with the input (the sweep, its keys and
     distributions, every run's scenario, the folder, the executor) is a
     ConfigError before ``out`` is touched. ``runner`` flies one RunSpec in a
     worker (``run_one``; a module-level function, as the pool pickles it).
-    ``log`` takes the lines about failed runs (default: stderr).
+    ``log`` takes the lines about failed runs (default: stderr). ``overrides``:
+    ``section.key=value`` items over the sweep's [set] (``load_sweep``).
 
     Returns ``{"name", "out", "n_runs", "n_done", "n_skipped", "ok", "failed",
     "diverged", "workers", "executor", "validate_s", "execute_s", "run_wall_s"}``
@@ -364,7 +366,7 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
     out = Path(out)
     runs_dir = out / "runs"
     plan = load_sweep(sweep, quick=quick, records_dir=runs_dir if save_records else None,
-                      rrd_dir=runs_dir if save_rrd else None)
+                      rrd_dir=runs_dir if save_rrd else None, overrides=overrides)
     meta = _check_out_dir(out, plan, resume)
     executors = _Executors(executor, workers, scheduler)  # dask connects here, before any write
     lock = None

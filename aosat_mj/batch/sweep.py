@@ -115,14 +115,14 @@ import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from aosat_mj import config as _config
 from aosat_mj import limits, recording
 from aosat_mj.batch.results import run_name
-from aosat_mj.config import Scenario, load_scenario, load_scenario_dict
+from aosat_mj.config import Scenario, load_scenario, load_scenario_dict, parse_override
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.tomlfile import find_toml, read_toml
@@ -403,7 +403,7 @@ def _read_sweep(ref: str | os.PathLike | Mapping) -> tuple[dict, Path, str]:
 
 def load_sweep(ref: str | os.PathLike | Mapping, quick: bool = False,
                records_dir: str | os.PathLike | None = None,
-               rrd_dir: str | os.PathLike | None = None) -> Sweep:
+               rrd_dir: str | os.PathLike | None = None, overrides: Sequence[str] = ()) -> Sweep:
     """Read, check and expand a sweep into its runs, each a validated Scenario.
 
     Parameters
@@ -417,6 +417,9 @@ def load_sweep(ref: str | os.PathLike | Mapping, quick: bool = False,
         Where each run writes ``run_XXXXXX.parquet`` of its records (None: nowhere).
     rrd_dir
         Where each run writes ``run_XXXXXX.rrd``, its Rerun recording (None: nowhere).
+    overrides
+        ``section.key=value`` items (``aosat-mj batch --set``), merged over [set] after
+        [quick]; a key that is a grid axis or a dispersion is fixed instead.
 
     Raises ConfigError (one line) for anything wrong, before any run.
     """
@@ -429,6 +432,17 @@ def load_sweep(ref: str | os.PathLike | Mapping, quick: bool = False,
               "grid": _flat_keys(data.get("grid", {}), "grid", lambda v: False),
               "dispersions": _flat_keys(data.get("dispersions", {}), "dispersions", _is_dist)}
     _apply_quick(data.get("quick"), quick, head, tables)
+    for item in overrides:
+        section, key, value = parse_override(item)
+        if (section, key) == ("scenario", "seed"):
+            raise ConfigError(f"--set {item!r} is not allowed in a batch: each run's seed is drawn from "
+                              "the sweep's [sweep] seed")
+        if (section, key) == ("scenario", "duration_s"):  # the sweep's own duration, which each run flies
+            _check_runs_and_duration(head, head["runs"], value, "--set scenario")
+            continue
+        for table in ("grid", "dispersions"):
+            tables[table].pop(f"{section}.{key}", None)
+        tables["set"][f"{section}.{key}"] = value
     set_values, grid, dispersions = tables["set"], tables["grid"], tables["dispersions"]
 
     # Every key against the scenario's real fields, each in one table only.
