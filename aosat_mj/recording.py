@@ -41,20 +41,8 @@ def flatten_records(records: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     A key the schema does not know is flattened by its shape alike. Per-particle
     arrays (n, P, ...) have no flat columns: they go to the npz and the Rerun recording.
     """
-    columns: dict[str, np.ndarray] = {}
-    for name, values in records.items():
-        if name.startswith("particles_"):  # sampled at their own records: npz and .rrd only
-            continue
-        values = np.asarray(values)
-        known = FIELDS.get(name)
-        suffixes = known.components if known is not None else components_of(values.shape[1:])
-        if values.ndim == 1:
-            columns[name] = values
-        elif suffixes:
-            flat = values.reshape(len(values), int(np.prod(values.shape[1:])))  # -1 fails on 0 rows
-            for j, suffix in enumerate(suffixes):
-                columns[f"{name}_{suffix}"] = flat[:, j]
-    return columns
+    # Per-particle arrays are sampled at their own records: npz and .rrd only.
+    return {column: data for name, values in records.items() for column, _, data in _components(name, values)}
 
 
 class OutputError(OSError):
@@ -252,7 +240,7 @@ def write_parquet(path: str | Path, records: Mapping[str, np.ndarray],
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.table(flatten_records(records))
+    table = records_table(records)
     if metadata:
         table = table.replace_schema_metadata(
             {k: json.dumps(v, default=json_default) for k, v in metadata.items()})
@@ -260,6 +248,47 @@ def write_parquet(path: str | Path, records: Mapping[str, np.ndarray],
     others = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
     _write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd", use_byte_stream_split=floats,
                                             use_dictionary=others), files)
+
+
+def records_table(records: Mapping[str, np.ndarray]):
+    """The flat columns (``flatten_records``) as an Arrow table that explains itself.
+
+    Each field's metadata holds its ``unit`` ("1": dimensionless) and ``description``
+    from the records schema (``aosat_mj.records.FIELDS``), the record it is a
+    component of and which component; an enumerated record (``mode``,
+    ``ad_status``) is a dictionary-encoded string column of its names, with the
+    names in value order under ``values`` (``read_parquet`` turns it back into
+    the numbers).
+    """
+    import pyarrow as pa
+
+    columns, fields = [], []
+    for name, values in records.items():
+        known = FIELDS.get(name)
+        for column, component, data in _components(name, values):
+            meta = {"unit": known.unit if known else "1", "description": known.doc if known else "",
+                    "record": name, "component": component}
+            if known is not None and known.names is not None:
+                data = pa.DictionaryArray.from_arrays(pa.array(data.astype(np.int32)), pa.array(known.names))
+                meta["values"] = json.dumps(list(known.names))
+            else:
+                data = pa.array(data)
+            columns.append(data)
+            fields.append(pa.field(column, data.type, metadata=meta))
+    return pa.Table.from_arrays(columns, schema=pa.schema(fields))
+
+
+def _components(name: str, values) -> list[tuple[str, str, np.ndarray]]:
+    """(column, component, 1-D values) of one record, as ``flatten_records`` names them."""
+    if name.startswith("particles_"):
+        return []
+    values = np.asarray(values)
+    known = FIELDS.get(name)
+    suffixes = known.components if known is not None else components_of(values.shape[1:])
+    if values.ndim == 1:
+        return [(name, "", values)]
+    flat = values.reshape(len(values), int(np.prod(values.shape[1:])))  # -1 fails on 0 rows
+    return [(f"{name}_{suffix}", suffix, flat[:, j]) for j, suffix in enumerate(suffixes)]
 
 
 def write_npz(path: str | Path, records: Mapping[str, np.ndarray], *, files: StagedFiles | None = None) -> None:
@@ -273,10 +302,22 @@ def write_npz(path: str | Path, records: Mapping[str, np.ndarray], *, files: Sta
 
 def read_parquet(path: str | Path) -> dict[str, np.ndarray]:
     """Columns of a records file as NumPy arrays (flat names)."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pq.read_table(path)
-    return {name: table.column(name).to_numpy() for name in table.column_names}
+    out = {}
+    for field in table.schema:
+        column = table.column(field.name)
+        if pa.types.is_dictionary(field.type):  # an enumerated record: its names back to its values
+            names = json.loads((field.metadata or {}).get(b"values", b"[]"))
+            text = column.cast(pa.string()).to_numpy(zero_copy_only=False)
+            codes = {n: k for k, n in enumerate(names)}
+            known = FIELDS.get((field.metadata or {}).get(b"record", b"").decode())
+            out[field.name] = np.array([codes[t] for t in text], dtype=known.dtype if known else np.int16)
+        else:
+            out[field.name] = column.to_numpy()
+    return out
 
 
 def check_output_dir(out: str | Path, flag: str = "--out") -> Path:

@@ -17,6 +17,7 @@ first (``_wxyz``); ``q_bi`` turns body vectors into ECI.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import mujoco
@@ -27,20 +28,34 @@ from aosat_mj.rotations import (
 )
 from controllers.smallmat import mat_vec3, matmul, sym_eig3
 from controllers import elementwise
+from controllers.base import AD_STATUS_NAMES
+from controllers.mode_manager import MODES
 
 
 @dataclass(frozen=True)
 class Field:
-    """One record: trailing shape after the time axis (None: the particle count P), dtype, meaning."""
+    """One record: trailing shape after the time axis (None: the particle count P), dtype, meaning.
+
+    ``doc`` ends with the unit in brackets, ``[rad/s]``; a record without one is
+    dimensionless (quaternions, unit vectors, flags). ``names``: what each value of
+    an enumerated record means, value k the k-th name.
+    """
 
     shape: tuple[int | None, ...]
     doc: str
     dtype: type = float
+    names: tuple[str, ...] | None = None
 
     @property
     def components(self) -> tuple[str, ...]:
         """Column suffixes of a flat table: w x y z, x y z, xx ... zz; () for a scalar."""
         return components_of(self.shape)
+
+    @property
+    def unit(self) -> str:
+        """The unit of ``doc``'s last bracket, or "1" (dimensionless)."""
+        found = re.findall(r"\[([^\]]+)\]", self.doc)
+        return found[-1] if found else "1"
 
 
 def components_of(shape: tuple) -> tuple[str, ...]:
@@ -64,7 +79,10 @@ STEP_FIELDS: dict[str, Field] = {
     "omega_bi_body_rad_s": Field((3,), "bus rate relative to ECI, body axes [rad/s]"),
     "wheel_speed_rpm": Field((), "rotor speed relative to the bus about +x [rpm]"),
     "wheel_torque_nm": Field((), "motor torque on the rotor about +x [N m]; the bus feels minus it"),
-    "dipole_cmd_body_am2": Field((3,), "magnetorquer dipole flown [A m^2]"),
+    "dipole_cmd_body_am2": Field((3,), "magnetorquer dipole applied: the coil driver's, within the coils' "
+                                       "limits [A m^2]"),
+    "dipole_law_body_am2": Field((3,), "magnetorquer dipole the law asked for, before the coil driver scaled "
+                                       "it into the coils' box (a torque as B x tau / |B|^2) [A m^2]"),
     "tau_mtq_body_nm": Field((3,), "magnetorquer torque m x B at the step [N m]"),
     "tau_gg_body_nm": Field((3,), "gravity-gradient torque [N m]"),
     "tau_drag_body_nm": Field((3,), "aerodynamic torque [N m]"),
@@ -73,7 +91,7 @@ STEP_FIELDS: dict[str, Field] = {
     "b_body_t": Field((3,), "true geomagnetic field, body axes [T]"),
     "sun_body": Field((3,), "true Sun direction, body axes (unit)"),
     "eclipse": Field((), "in the Earth's shadow", bool),
-    "mode": Field((), "ACS mode index, aosat_mj.config.MODES", np.int16),
+    "mode": Field((), "ACS mode", np.int16, MODES),
     "b_meas_body_t": Field((3,), "magnetometer reading, coils' field and errors included [T]"),
     "sun_valid": Field((), "the Sun sensor has a reading (in sunlight and in its field of view)", bool),
     "gyro_bias_rad_s": Field((3,), "true gyro bias, body axes [rad/s]"),
@@ -82,7 +100,7 @@ STEP_FIELDS: dict[str, Field] = {
     "gyro_bias_est_rad_s": Field((3,), "estimated gyro bias, body axes [rad/s]"),
     "attitude_sigma3_rad": Field((3,), "3-sigma attitude error the estimator claims, body axes [rad]"),
     "gyro_bias_sigma3_rad_s": Field((3,), "3-sigma bias error the estimator claims [rad/s]"),
-    "ad_status": Field((), "attitude determination: 0 none, 1 coarse, 2 fine, 3 diverged", np.int8),
+    "ad_status": Field((), "attitude determination's status", np.int8, AD_STATUS_NAMES),
     "com_body_m": Field((3,), "system centre of mass, body axes from the bus origin [m]"),
     "inertia_body_kgm2": Field((3, 3), "system inertia about its centre of mass, body axes [kg m^2]"),
     "h_bus_eci_nms": Field((3,), "bus angular momentum about the system CoM, ECI [N m s]"),

@@ -142,16 +142,33 @@ def rotation_z_to_xyzw(axis) -> np.ndarray:
     return q / math.sqrt(float((q * q).sum()))
 
 
-def blueprint(paths: set[str]) -> rrb.Blueprint:
-    """3D view (with the mode log under it) left, time-series grids right.
+LEGEND_MARKDOWN = """\
+**Labelled:** body axes x_b, y_b, z_b (red, green, blue); B (magenta, |B| in its label); Sun (amber, \
+gone in eclipse); nadir (teal).
 
-    Only views whose entities were logged are included.
+**By colour** (hover or select one for its name): ECI axes X, Y, Z (thin red, green, blue, at the \
+origin); orbit frame o1 along-track, o2 minus the orbit normal, o3 nadir (pale red, green, blue); \
+principal axes of the system inertia from its centre of mass: minor (lavender), intermediate \
+(orange), major (maroon); system centre of mass (black point); regolith centre of mass (brown \
+point); grains coloured by their speed relative to the bus (viridis: slow purple, fast yellow).
+"""
+#: What every time series shows when it opens: the whole run, on the time axis and in the data.
+WHOLE_RUN = rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+
+
+def blueprint(paths: set[str]) -> rrb.Blueprint:
+    """3D view (with the legend and the mode log under it) left, time-series grids right.
+
+    Only views whose entities were logged are included. Every time series opens on
+    the whole run (``WHOLE_RUN``), not on the viewer's default window at the cursor.
     """
     def view(name: str, *entities: str):
         present = [e for e in entities if e in paths]
         if not present:
             return None
-        return rrb.TimeSeriesView(name=name, origin="/", contents=present)
+        return rrb.TimeSeriesView(name=name, origin="/", contents=present,
+                                  time_ranges=rrb.VisibleTimeRange(TIMELINE, range=WHOLE_RUN),
+                                  axis_x=rrb.TimeAxis(view_range=WHOLE_RUN))
 
     main = [
         view("Body rates [rad/s]", "timeseries/rates/omega_bi", "timeseries/rates/omega_bo"),
@@ -185,6 +202,8 @@ def blueprint(paths: set[str]) -> rrb.Blueprint:
     main, extra = [v for v in main if v], [v for v in extra if v]
     estimation = [v for v in estimation if v]
     left = [rrb.Spatial3DView(name="Attitude in ECI", origin="world")]
+    if "legend" in paths:
+        left.append(rrb.TextDocumentView(name="Legend", origin="legend"))
     if "events/mode" in paths:
         left.append(rrb.TextLogView(name="Mode changes", origin="events"))
     tabs = [rrb.Grid(*main, name="Attitude control")] if main else []
@@ -192,7 +211,7 @@ def blueprint(paths: set[str]) -> rrb.Blueprint:
         tabs.append(rrb.Grid(*estimation, name="Attitude determination"))
     if extra:
         tabs.append(rrb.Grid(*extra, name="Environment and mass"))
-    left_part = rrb.Vertical(*left, row_shares=[3, 1][:len(left)])
+    left_part = rrb.Vertical(*left, row_shares=[4, 1, 1][:len(left)])
     if not tabs:
         return rrb.Blueprint(left_part, collapse_panels=True)
     return rrb.Blueprint(rrb.Horizontal(left_part, rrb.Tabs(*tabs, active_tab=0),

@@ -33,6 +33,11 @@ Entity tree
     world/body/b_field        Arrows3D: B direction, fixed length, |B| in the label
     world/body/sun            Arrows3D: Sun direction, empty (hidden) in eclipse
     world/body/nadir          Arrows3D: nadir direction
+    legend                    TextDocument, static: what each arrow and point is
+
+Only the body axes, B, the Sun and nadir draw their labels; the other arrows and
+points carry theirs for a hover or a selection (and the viewer's "show labels"
+toggle), and the legend names them by colour.
 
 Time series, decimated to at most ``max_series_points`` points (see ``write_rrd``),
 every record where the mode or the eclipse changes kept, and the one before it::
@@ -74,7 +79,7 @@ from aosat_mj.recording import atomic_write
 from aosat_mj.records import STEP_CHANGE_KEYS, change_rows
 from aosat_mj.rerun_style import (  # noqa: F401 (the helpers are re-exported for callers)
     DISTURBANCE_SERIES, MAX_FRAMES_3D, MAX_SERIES_POINTS, MOMENTUM_SERIES, PRINCIPAL_AXES_STYLE, PRINCIPAL_AXIS_SCALE,
-    RECORD_SHAPES, REGOLITH_RGB, TIMELINE, XYZ_COLORS, blueprint, decimation_indices, principal_axes_body,
+    LEGEND_MARKDOWN, RECORD_SHAPES, REGOLITH_RGB, TIMELINE, XYZ_COLORS, blueprint, decimation_indices, principal_axes_body,
     rotation_z_to_xyzw, speed_colors_rgb, wxyz_to_xyzw,
 )
 from aosat_mj.rotations import quat_mul_wxyz
@@ -172,12 +177,15 @@ def _log_geometry(w: _Writer, geometry: Mapping, scale_m: float) -> None:
     radius_m = 0.012 * scale_m
     eye3 = np.eye(3)
     rec.log("world/eci_axes", rr.Arrows3D(vectors=1.3 * scale_m * eye3, colors=XYZ_COLORS,
-                                          radii=0.5 * radius_m, labels=["X_eci", "Y_eci", "Z_eci"]),
+                                          radii=0.5 * radius_m, labels=["X_eci", "Y_eci", "Z_eci"],
+                                          show_labels=False),
             static=True, strict=True)
     rec.log("world/body/axes", rr.Arrows3D(vectors=0.6 * scale_m * eye3, colors=XYZ_COLORS,
                                            radii=radius_m, labels=["x_b", "y_b", "z_b"]),
             static=True, strict=True)
-    w.paths.update({"world/eci_axes", "world/body/axes"})
+    rec.log("legend", rr.TextDocument(LEGEND_MARKDOWN, media_type=rr.MediaType.MARKDOWN), static=True,
+            strict=True)
+    w.paths.update({"world/eci_axes", "world/body/axes", "legend"})
     if "bus_size_m" in geometry:
         half_m = 0.5 * np.asarray(geometry["bus_size_m"], dtype=float)
         # Translucent so that the chamber, wheel and particles show through.
@@ -225,7 +233,8 @@ def _log_3d(w: _Writer, a: Mapping[str, np.ndarray], geometry: Mapping, scale_m:
         pale = [tuple(int(c + 0.55 * (255 - c)) for c in rgb) for rgb in XYZ_COLORS]
         rec.log("world/orbit/axes", rr.Arrows3D(
             vectors=1.0 * scale_m * np.eye(3), colors=pale, radii=0.5 * radius_m,
-            labels=["o1 (along-track)", "o2 (-normal)", "o3 (nadir)"]), static=True, strict=True)
+            labels=["o1 (along-track)", "o2 (-normal)", "o3 (nadir)"], show_labels=False), static=True,
+            strict=True)
         w.paths.update({"world/orbit", "world/orbit/axes"})
 
     length_m = 0.8 * scale_m
@@ -291,10 +300,10 @@ def _points_3d(w: _Writer, path: str, pos_body_m: np.ndarray, color, label: str,
         return
     if finite.all() and _constant(pos_body_m):
         w.rec.log(path, rr.Points3D(positions=pos_body_m[:1], colors=[color], radii=[radius_m],
-                                    labels=[label]), static=True, strict=True)
+                                    labels=[label], show_labels=False), static=True, strict=True)
     else:
         w.rec.log(path, rr.Points3D.from_fields(colors=[color], radii=[radius_m],
-                                                labels=[label]), static=True, strict=True)
+                                                labels=[label], show_labels=False), static=True, strict=True)
         shown = finite[w.idx_3d]
         columns = rr.Points3D.columns(positions=pos_body_m[w.idx_3d][shown].astype(np.float32))
         if not shown.all():  # an empty batch clears the point at that frame
@@ -334,11 +343,11 @@ def _log_mass_3d(w: _Writer, a: Mapping[str, np.ndarray], scale_m: float) -> Non
         w.rec.log(path, rr.Arrows3D(
             origins=np.tile(com_body_m[0], (3, 1)), vectors=length_m * axes_body.T,
             colors=colors, radii=0.6 * radius_m,
-            labels=[f"{n} {j:.4g} kg m^2" for n, j in zip(names, moments_kgm2)]),
+            labels=[f"{n} {j:.4g} kg m^2" for n, j in zip(names, moments_kgm2)], show_labels=False),
             static=True, strict=True)
     else:
         w.rec.log(path, rr.Arrows3D.from_fields(colors=colors, radii=[0.6 * radius_m],
-                                                labels=names), static=True, strict=True)
+                                                labels=names, show_labels=False), static=True, strict=True)
         shown = ok[w.idx_3d]
         rows = w.idx_3d[shown]
         _, axes_body = principal_axes_body(inertia_kgm2[rows])  # (m, 3, 3), axes as columns

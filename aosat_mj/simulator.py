@@ -495,6 +495,7 @@ class Simulator:
         rec["wheel_speed_rpm"][i] = s.wheel_speed / RAD_S_PER_RPM
         rec["wheel_torque_nm"][i] = s.motor
         rec["dipole_cmd_body_am2"][i] = s.dipole
+        rec["dipole_law_body_am2"][i] = self.flight.coils.requested_body_am2
         rec["tau_mtq_body_nm"][i] = s.tau_mtq
         rec["tau_gg_body_nm"][i] = gg
         rec["tau_drag_body_nm"][i] = drag

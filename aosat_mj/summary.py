@@ -99,4 +99,56 @@ def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightL
         summary["release"] = dict(log.release)
     summary["physics_steps"] = log.physics_steps
     summary["mean_physics_timestep_s"] = t_end / log.physics_steps if log.physics_steps else None
+    summary["flight_software"] = flight_software_flown(sc)
+    flown = {MODES[int(k)] for k in np.unique(records["mode"])} if n else set()
+    summary["null_because"] = {key: why_null(key, flown, log.loose) for key, value in summary.items()
+                               if value is None}
     return summary
+
+
+def flight_software_flown(scenario: Scenario) -> dict:
+    """What flew: the controller's type, its estimator and the law of each mode (a user's law by its factory)."""
+    c = scenario.controller
+    out = {"controller": c.type, "estimator": scenario.estimator.type}
+    if c.type == "acs":
+        out["laws"] = {mode: (f"python {getattr(c, f'{mode}_factory')}" if getattr(c, f"{mode}_law") == "python"
+                              else getattr(c, f"{mode}_law")) for mode in ("detumble", "nominal", "spin", "despin")}
+        out["laws"].update(safe="off", off="off")
+    elif c.type == "python":
+        out["factory"] = c.factory
+    return out
+
+
+# Why a summary value is None: what a run must fly for the key to be measured.
+_NEEDS = (  # (key ends with / is, the mode it needs, why else it is None)
+    ("_nominal_sun", "nominal", "no nominal step in sunlight had an estimate"),
+    ("_nominal_eclipse", "nominal", "no nominal step in eclipse had an estimate"),
+    ("_spin_sun", "spin", "no spin step in sunlight had an estimate"),
+    ("_spin_eclipse", "spin", "no spin step in eclipse had an estimate"),
+    ("detumble_time_orbits", "detumble", "the rate never stayed below 0.01 rad/s to the end"),
+    ("time_in_cone_5deg_orbits", "nominal", "body z never stayed within 5 deg of nadir to the end"),
+    ("pointing_error_deg", "nominal", "not measured"),
+    ("despin_settle_time_s", "despin", "the de-spin never settled"),
+    ("spin_settle_time_s", "spin", "the spin never settled"),
+    ("spin_rate_rpm", "spin", "the spin never settled"),
+)
+_KNOWLEDGE = ("rate_error_", "attitude_error_", "estimate_unavailable", "rate_knowledge", "attitude_knowledge")
+_SPIN_QUALITY = ("peak_", "bed_", "spinup_", "jxx_spin_", "min_wheel_margin_rpm", "energy_dissipated_bed_j")
+
+
+def why_null(key: str, flown: set[str], loose: bool) -> str:
+    """Why the summary's ``key`` is None in a run that flew the modes ``flown`` (a loose bed if ``loose``)."""
+    if key == "error":
+        return "the run ended without an error"
+    if key in ("bed_energy_created_max_rel", "contacts_timestep_s") and not loose:
+        return "no loose bed was flown"
+    for suffix, mode, otherwise in _NEEDS:
+        if key.endswith(suffix):
+            return otherwise if mode in flown else f"no {mode} mode was flown"
+    if key.startswith(_KNOWLEDGE):
+        return ("measured in nominal and spin" + ("; no step there had an estimate" if flown & {"nominal", "spin"}
+                                                   else ": neither mode was flown"))
+    if key.startswith(_SPIN_QUALITY):
+        return "measured in the spin" + ("; too short a spin, or no bed loose" if "spin" in flown
+                                         else ": no spin mode was flown")
+    return "not measured in this run"

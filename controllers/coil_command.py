@@ -102,16 +102,18 @@ def magnetorquer_dipole_from_torque(tau_desired_body_nm, b_body_t, max_dipole_am
         no field no torque can be made, so there is nothing to command.
     """
     limits = _limits3(max_dipole_am2)
-    tx, ty, tz = _floats3(tau_desired_body_nm)
+    m = _dipole_across_field(tau_desired_body_nm, b_body_t)
+    return np.zeros(3) if m is None else _scale_into_box(*m, limits)
+
+
+def _dipole_across_field(tau_body_nm, b_body_t) -> tuple[float, float, float] | None:
+    """B x tau / |B|^2, unsaturated; None where |B| = 0."""
+    tx, ty, tz = _floats3(tau_body_nm)
     bx, by, bz = _floats3(b_body_t)
     b2 = bx * bx + by * by + bz * bz
     if b2 == 0.0:
-        return np.zeros(3)
-    # B x tau / |B|^2
-    mx = (by * tz - bz * ty) / b2
-    my = (bz * tx - bx * tz) / b2
-    mz = (bx * ty - by * tx) / b2
-    return _scale_into_box(mx, my, mz, limits)
+        return None
+    return (by * tz - bz * ty) / b2, (bz * tx - bx * tz) / b2, (bx * ty - by * tx) / b2
 
 
 def saturate_dipole(m_body_am2, max_dipole_am2) -> np.ndarray:
@@ -173,6 +175,7 @@ class CoilDriver:
                              else None)
         self.duty_cycle = CoilDutyCycle(duty_cycle_steps) if interference == "duty_cycle" else None
         self.dipole_body_am2 = ZERO3  # [A m^2] what the coils carry now
+        self.requested_body_am2 = ZERO3  # [A m^2] the laws' last dipole before the box (a torque's B x tau / |B|^2)
         self.held: ActuatorCommand | None = None  # the duty cycle's command, held over the cycle
 
     def clean(self, b_meas_body_t: np.ndarray) -> np.ndarray:
@@ -188,15 +191,18 @@ class CoilDriver:
     def realise(self, command: ActuatorCommand, b_body_t: np.ndarray) -> ActuatorCommand:
         """The command with its dipole realised and within the coils' limits (and remembered)."""
         if command.torque_body_nm is not None:
-            dipole = magnetorquer_dipole_from_torque(command.torque_body_nm, b_body_t, self._limits)
+            m = _dipole_across_field(command.torque_body_nm, b_body_t)
+            self.requested_body_am2 = ZERO3 if m is None else np.array(m)
+            dipole = np.zeros(3) if m is None else _scale_into_box(*m, self._limits)
         elif command.dipole_body_am2 is not None:
             mx, my, mz = _floats3(command.dipole_body_am2)
             if mx == 0.0 and my == 0.0 and mz == 0.0:  # coils off: nothing to realise
-                self.dipole_body_am2 = ZERO3
+                self.dipole_body_am2 = self.requested_body_am2 = ZERO3
                 return command
+            self.requested_body_am2 = command.dipole_body_am2
             dipole = _scale_into_box(mx, my, mz, self._limits)
         else:
-            dipole = ZERO3
+            dipole = self.requested_body_am2 = ZERO3
         self.dipole_body_am2 = dipole
         return ActuatorCommand(dipole_body_am2=dipole, wheel_torque_bus_nm=command.wheel_torque_bus_nm)
 

@@ -91,3 +91,22 @@ def test_a_run_stopped_early_fills_its_progress_bar(monkeypatch):
 def test_batch_set_of_the_seed_is_refused(tmp_path, capsys):
     assert main(["batch", "detumble-mc", "--out", str(tmp_path / "b"), "--set", "scenario.seed=3"]) == 2
     assert "each run's seed is drawn from the sweep's [sweep] seed" in capsys.readouterr().err
+
+
+def test_the_readme_python_snippet_runs_from_any_folder(tmp_path):
+    """Every ```python block of the README, run as a user would paste it, outside the repository."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    assert blocks
+    for code in blocks:
+        done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                              timeout=300, env={k: v for k, v in __import__("os").environ.items()
+                                                if k != "PYTHONPATH"})
+        assert done.returncode == 0, done.stderr[-2000:]
+        # The damper takes 5 rpm per axis (0.91 rad/s) to 0.067 rad/s within the orbit.
+        assert float(done.stdout.split()[-1]) < 0.1

@@ -4,7 +4,10 @@
 the particle samples it keeps and renumbers, and the identity at period 0.
 """
 
+import json
+
 import numpy as np
+import pytest
 
 from aosat_mj.records import output_rows, thinned
 
@@ -37,3 +40,80 @@ def test_thinned_keeps_the_particle_rows_and_renumbers_them():
     np.testing.assert_array_equal(out["t_s"][out["particles_record_index"]], r["t_s"][r["particles_record_index"]])
     assert out["particles_body_m"] is r["particles_body_m"]
     assert thinned(r, 0.0) is r
+
+
+# --------------------------------------------------------------------------
+# Outputs that explain themselves
+# --------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def detumble_out(tmp_path_factory):
+    from aosat_mj.config import load_scenario
+    from aosat_mj.run import fly
+
+    out = tmp_path_factory.mktemp("explained")
+    # B-dot asks for what it asks (the momentum law clips its own request into the box).
+    fly(load_scenario("detumble", ["controller.detumble_law=bdot_gyro"], duration_s=60.0), out_dir=out,
+        full_rate=True)
+    return out
+
+
+def test_every_parquet_column_has_its_unit_and_meaning(detumble_out):
+    import pyarrow.parquet as pq
+
+    from aosat_mj.records import FIELDS
+
+    schema = pq.read_schema(detumble_out / "records.parquet")
+    for field in schema:
+        meta = field.metadata or {}
+        record = meta[b"record"].decode()
+        assert meta[b"unit"] and meta[b"description"].decode() == FIELDS[record].doc, field.name
+    assert schema.field("omega_bi_body_rad_s_x").metadata[b"unit"] == b"rad/s"
+    assert schema.field("inertia_body_kgm2_xy").metadata[b"unit"] == b"kg m^2"
+    assert schema.field("q_bi_wxyz_w").metadata[b"unit"] == b"1"
+
+
+def test_the_enumerated_columns_read_as_names_and_round_trip(detumble_out):
+    import pyarrow.parquet as pq
+
+    from aosat_mj.config import MODES
+    from aosat_mj.recording import read_parquet
+    from controllers.base import AD_STATUS_NAMES
+
+    table = pq.read_table(detumble_out / "records.parquet")
+    assert set(table.column("mode").to_pylist()) == {"detumble"}
+    assert set(table.column("ad_status").to_pylist()) <= set(AD_STATUS_NAMES)
+    assert json.loads(table.schema.field("mode").metadata[b"values"]) == list(MODES)
+    columns = read_parquet(detumble_out / "records.parquet")
+    assert columns["mode"].dtype == np.int16 and set(columns["mode"].tolist()) == {MODES.index("detumble")}
+    assert columns["ad_status"].dtype == np.int8
+
+
+def test_the_summary_says_what_flew_and_why_values_are_missing(detumble_out):
+    summary = json.loads((detumble_out / "summary.json").read_text())
+    assert summary["flight_software"] == {
+        "controller": "acs", "estimator": "mekf",
+        "laws": {"detumble": "bdot_gyro", "nominal": "wheel_pitch", "spin": "wheel_rate", "despin": "wheel_rate",
+                 "safe": "off", "off": "off"}}
+    nulls = {k for k, v in summary.items() if v is None}
+    assert nulls and set(summary["null_because"]) == nulls
+    assert summary["null_because"]["spin_settle_time_s"] == "no spin mode was flown"
+    assert summary["null_because"]["error"] == "the run ended without an error"
+
+
+def test_the_law_dipole_and_the_applied_one(detumble_out):
+    """From 35 rpm B-dot asks for more than the coils give: the applied dipole is the
+    request scaled into the 0.2 A m^2 box (direction kept), and equal to it where it fits."""
+    from aosat_mj.recording import read_parquet
+
+    r = read_parquet(detumble_out / "records.parquet")
+    law = np.stack([r[f"dipole_law_body_am2_{c}"] for c in "xyz"], axis=1)
+    applied = np.stack([r[f"dipole_cmd_body_am2_{c}"] for c in "xyz"], axis=1)
+    assert np.max(np.abs(applied)) <= 0.2 + 1e-15
+    over = np.max(np.abs(law), axis=1) > 0.2
+    assert over.any()
+    fits = ~over & (np.max(np.abs(law), axis=1) > 0)
+    np.testing.assert_array_equal(applied[fits], law[fits])
+    scale = np.max(np.abs(law[over]), axis=1) / 0.2
+    np.testing.assert_allclose(applied[over] * scale[:, None], law[over], rtol=1e-12, atol=0)

@@ -165,7 +165,7 @@ def test_missing_optional_keys_are_skipped(tmp_path):
     minimal = {"t_s": np.arange(5.0), "q_bi_wxyz": np.tile([1.0, 0, 0, 0], (5, 1))}
     write_rrd(tmp_path / "min.rrd", minimal, {})
     chunks = read_chunks(tmp_path / "min.rrd")
-    assert set(chunks) - {"__properties"} == {"world/body", "world/body/axes", "world/eci_axes"}
+    assert set(chunks) - {"__properties"} == {"world/body", "world/body/axes", "world/eci_axes", "legend"}
 
     records = spin_records(n=50, particles=False)
     for key in ("mode", "eclipse", "tau_srp_body_nm", "q_bo_wxyz", "b_body_t"):
@@ -245,8 +245,8 @@ def test_blueprint_is_sent(full_rrd):
     reader = RrdReader(path)
     assert [b.application_id for b in reader.blueprints()] == ["aosat-mj"]
     summary = reader.stream(store=reader.blueprints()[0]).collect().summary()
-    # 3D view, mode text log, 10 + 6 time-series views.
-    assert summary.count("ViewBlueprint:class_identifier") == 18
+    # 3D view, legend, mode text log, 10 + 6 time-series views.
+    assert summary.count("ViewBlueprint:class_identifier") == 19
 
 
 @pytest.mark.parametrize("key, bad", [("q_bi_wxyz", np.zeros((N, 3))),
@@ -453,3 +453,53 @@ def test_run_without_particles_writes_mass_properties(tmp_path):
         assert entity in chunks, entity
     _, vectors = temporal_column(chunks, "world/body/principal_axes", "Arrows3D:vectors")
     assert len(vectors) == 60 and all(len(frame) == 3 for frame in vectors)
+
+
+def test_every_time_series_opens_on_the_whole_run():
+    """The blueprint object: each time-series view queries and shows the whole run, not a window at the
+    time cursor (the viewer's default would show the last minute or so)."""
+    import rerun.blueprint as rrb
+
+    from aosat_mj.rerun_style import TIMELINE, WHOLE_RUN, blueprint
+
+    paths = {"timeseries/rates/omega_bi", "timeseries/wheel/speed_rpm", "timeseries/mode",
+             "timeseries/estimation/rate_error", "timeseries/mass/com_body_mm", "events/mode", "legend"}
+    views = []
+
+    def walk(node):
+        if isinstance(node, rrb.TimeSeriesView):
+            views.append(node)
+        for child in getattr(node, "contents", None) or ():
+            if not isinstance(child, str):
+                walk(child)
+
+    walk(blueprint(paths).root_container)
+    assert len(views) == 5
+    infinite = 3  # the union variant of rerun's TimeRangeBoundary.infinite()
+
+    def kinds(time_range):  # the (start, end) boundary variants of a TimeRange struct array
+        return time_range.field("start").type_codes.to_pylist() + time_range.field("end").type_codes.to_pylist()
+
+    for view in views:
+        visible = view.properties["VisibleTimeRanges"].ranges.as_arrow_array()
+        assert visible.field("timeline").to_pylist() == [TIMELINE]
+        assert kinds(visible.field("range")) == [infinite, infinite]
+        assert kinds(view.properties["TimeAxis"].view_range.as_arrow_array()) == [infinite, infinite]
+    assert WHOLE_RUN.start.kind == "infinite"
+
+
+def test_the_3d_view_draws_only_a_handful_of_labels(full_rrd):
+    """Only the body axes, B, the Sun and nadir draw their labels: the rest carry them hidden, and the
+    legend names them; at the default camera no two labels can sit on one another's arrow."""
+    path, _, _ = full_rrd
+    chunks = read_chunks(path)
+    drawn, hidden = set(), set()
+    for entity, chunk_list in chunks.items():
+        if not entity.startswith("world"):
+            continue
+        text = " ".join(str(c) for c in chunk_list)
+        if "labels" in text:
+            (hidden if "show_labels" in text and "false" in text.lower() else drawn).add(entity)
+    assert drawn == {"world/body/axes", "world/body/b_field", "world/body/sun", "world/body/nadir"}
+    assert {"world/eci_axes", "world/orbit/axes", "world/body/principal_axes"} <= hidden
+    assert "legend" in chunks

@@ -75,6 +75,8 @@ def test_a_law_of_ones_own_flies_under_the_mode_manager(monkeypatch):
     assert (handover["from"], handover["to"]) == ("detumble", "nominal")
     assert "below 0.01 rad/s for 600 s" in handover["reason"]
     assert summary["duration_s"] == pytest.approx(handover["t_s"], abs=0.11)  # stopped at the hand-over
+    assert summary["ended_by"] == "stop_on_mode"
+    assert summary["flight_software"]["laws"]["detumble"] == "python examples/rate_damper/laws.py:make"
 
 
 @pytest.mark.parametrize("action, says", [

@@ -70,6 +70,10 @@ def read_json_object(path: Path, what: str) -> dict:
 # --------------------------------------------------------------------------
 
 
+#: Summary keys that explain others and are left out of the results table.
+NOT_TABULATED = ("null_because",)
+
+
 def flatten_summary(summary: Mapping) -> dict:
     """A run's summary as flat scalars (module docstring)."""
     def plain(v):
@@ -80,6 +84,8 @@ def flatten_summary(summary: Mapping) -> dict:
 
     out: dict[str, Any] = {}
     for key, value in summary.items():
+        if key in NOT_TABULATED:
+            continue
         value = plain(value)
         if scalar(value):
             out[key] = value
