@@ -143,10 +143,10 @@ def rotation_z_to_xyzw(axis) -> np.ndarray:
 
 
 LEGEND_MARKDOWN = """\
-**Labelled:** body axes x_b, y_b, z_b (red, green, blue); B (magenta, |B| in its label); Sun (amber, \
-gone in eclipse); nadir (teal).
+**Labelled:** B (magenta, |B| in its label); Sun (amber, gone in eclipse); nadir (teal).
 
-**By colour** (hover or select one for its name): ECI axes X, Y, Z (thin red, green, blue, at the \
+**By colour** (hover or select one for its name): body axes x_b (the spin axis), y_b, z_b (red, \
+green, blue, on the bus); ECI axes X, Y, Z (thin red, green, blue, at the \
 origin); orbit frame o1 along-track, o2 minus the orbit normal, o3 nadir (pale red, green, blue); \
 principal axes of the system inertia from its centre of mass: minor (lavender), intermediate \
 (orange), major (maroon); system centre of mass (black point); regolith centre of mass (brown \

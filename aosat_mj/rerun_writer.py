@@ -35,9 +35,10 @@ Entity tree
     world/body/nadir          Arrows3D: nadir direction
     legend                    TextDocument, static: what each arrow and point is
 
-Only the body axes, B, the Sun and nadir draw their labels; the other arrows and
-points carry theirs for a hover or a selection (and the viewer's "show labels"
-toggle), and the legend names them by colour.
+Only B, the Sun and nadir draw their labels (drawn at the arrows' middles, the
+body axes' labels would sit on theirs); the other arrows and points carry theirs
+for a hover or a selection (and the viewer's "show labels" toggle), and the legend
+names them by colour.
 
 Time series, decimated to at most ``max_series_points`` points (see ``write_rrd``),
 every record where the mode or the eclipse changes kept, and the one before it::
@@ -144,8 +145,9 @@ class _Writer:
                colors: Sequence[tuple[int, int, int]], *, step: bool = False) -> None:
         """One Scalars point per series record (``idx_series``); shape (n,) or (n, len(names))."""
         values = np.asarray(values, dtype=np.float64)[self.idx_series]
+        # MinMax: zoomed out to the whole run, a fast oscillation shows as its envelope, not its mean.
         self.rec.log(path, rr.SeriesLines(
-            names=list(names), colors=list(colors),
+            names=list(names), colors=list(colors), aggregation_policy=rr.components.AggregationPolicy.MinMax,
             interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None,
         ), static=True, strict=True)
         self.rec.send_columns(path, indexes=[self.time_series],
@@ -181,7 +183,7 @@ def _log_geometry(w: _Writer, geometry: Mapping, scale_m: float) -> None:
                                           show_labels=False),
             static=True, strict=True)
     rec.log("world/body/axes", rr.Arrows3D(vectors=0.6 * scale_m * eye3, colors=XYZ_COLORS,
-                                           radii=radius_m, labels=["x_b", "y_b", "z_b"]),
+                                           radii=radius_m, labels=["x_b", "y_b", "z_b"], show_labels=False),
             static=True, strict=True)
     rec.log("legend", rr.TextDocument(LEGEND_MARKDOWN, media_type=rr.MediaType.MARKDOWN), static=True,
             strict=True)
@@ -237,13 +239,14 @@ def _log_3d(w: _Writer, a: Mapping[str, np.ndarray], geometry: Mapping, scale_m:
             strict=True)
         w.paths.update({"world/orbit", "world/orbit/axes"})
 
-    length_m = 0.8 * scale_m
+    # Three lengths, so that the labels (at the arrows' middles) stay apart when two arrows align.
+    length_m = {"b": 0.8 * scale_m, "sun": 1.0 * scale_m, "nadir": 1.2 * scale_m}
     if "b_body_t" in a:
         b_t = a["b_body_t"][idx].astype(float)
         b_norm_t = np.linalg.norm(b_t, axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             b_unit = np.where(b_norm_t[:, None] > 0.0, b_t / b_norm_t[:, None], 0.0)
-        w.arrows_3d("world/body/b_field", length_m * b_unit, (200, 0, 200), radius_m=radius_m,
+        w.arrows_3d("world/body/b_field", length_m["b"] * b_unit, (200, 0, 200), radius_m=radius_m,
                     labels=[f"B {1e6 * b:.1f} µT" for b in b_norm_t])
     if "sun_body" in a:
         sun = a["sun_body"][idx].astype(float)
@@ -252,10 +255,10 @@ def _log_3d(w: _Writer, a: Mapping[str, np.ndarray], geometry: Mapping, scale_m:
             lit = ~a["eclipse"][idx].astype(bool)
             # An empty batch at an eclipsed time clears the arrow until sunrise.
             sun, lengths = sun[lit], lit.astype(np.int64)
-        w.arrows_3d("world/body/sun", length_m * sun, (255, 190, 0), radius_m=radius_m,
+        w.arrows_3d("world/body/sun", length_m["sun"] * sun, (255, 190, 0), radius_m=radius_m,
                     labels="Sun", lengths=lengths)
     if "nadir_body" in a:
-        w.arrows_3d("world/body/nadir", length_m * a["nadir_body"][idx], (0, 160, 160),
+        w.arrows_3d("world/body/nadir", length_m["nadir"] * a["nadir_body"][idx], (0, 160, 160),
                     radius_m=radius_m, labels="nadir")
     _log_mass_3d(w, a, scale_m)
     if "particles_body_m" in a:

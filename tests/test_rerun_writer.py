@@ -489,8 +489,8 @@ def test_every_time_series_opens_on_the_whole_run():
 
 
 def test_the_3d_view_draws_only_a_handful_of_labels(full_rrd):
-    """Only the body axes, B, the Sun and nadir draw their labels: the rest carry them hidden, and the
-    legend names them; at the default camera no two labels can sit on one another's arrow."""
+    """Only B, the Sun and nadir draw their labels: the rest carry them hidden, and the legend names
+    them (docs/viewer.png: the default layout in the web viewer)."""
     path, _, _ = full_rrd
     chunks = read_chunks(path)
     drawn, hidden = set(), set()
@@ -500,6 +500,6 @@ def test_the_3d_view_draws_only_a_handful_of_labels(full_rrd):
         text = " ".join(str(c) for c in chunk_list)
         if "labels" in text:
             (hidden if "show_labels" in text and "false" in text.lower() else drawn).add(entity)
-    assert drawn == {"world/body/axes", "world/body/b_field", "world/body/sun", "world/body/nadir"}
-    assert {"world/eci_axes", "world/orbit/axes", "world/body/principal_axes"} <= hidden
+    assert drawn == {"world/body/b_field", "world/body/sun", "world/body/nadir"}
+    assert {"world/body/axes", "world/eci_axes", "world/orbit/axes", "world/body/principal_axes"} <= hidden
     assert "legend" in chunks

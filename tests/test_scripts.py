@@ -169,3 +169,18 @@ def test_plot_coil_size_finds_the_smallest_coil(tmp_path):
     assert out["momentum"]["smallest_coil_p95_am2"] == 0.2
     assert out["momentum"]["smallest_coil_p95_low90_am2"] == 0.3
     assert out["bdot_gyro"]["smallest_coil_p95_am2"] is None
+
+
+@pytest.mark.slow
+def test_viewer_screenshot_draws_the_default_layout(tmp_path):
+    """The web viewer in headless Chromium (where Debian's chromium is installed): a PNG of the layout."""
+    import shutil
+
+    if shutil.which("chromium") is None:
+        pytest.skip("needs Debian's chromium on the PATH")
+    from aosat_mj.config import load_scenario
+    from aosat_mj.run import fly
+
+    fly(load_scenario("spin", duration_s=30.0), rrd=tmp_path / "s.rrd")
+    run(str(SCRIPTS / "viewer_screenshot.py"), str(tmp_path / "s.rrd"), str(tmp_path / "s.png"), "--wait", "30")
+    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
