@@ -32,7 +32,7 @@ from aosat_mj import disturbances
 from aosat_mj.ledger import group_matrix
 from aosat_mj.model import AosatModel, parallel_axis_kgm2
 from aosat_mj.rotations import cross3, cross_rows, quat_to_matrix_wxyz
-from controllers.smallmat import dot3, mat_mat3, mat_vec3, matmul, norm3, weighted_sum
+from controllers.smallmat import dot3, mat_mat3, mat_vec3, matmul, norm3, sum_of_outer, weighted_sum
 
 _EYE3 = np.eye(3)
 # Rows of recorded state held before their ledger is computed: blocks of about
@@ -246,9 +246,9 @@ def _bed(lay: LooseLayout, rot, rho, dv, quat, omega_local):
     from it (B, N, 3) [world], their orientations (B, N, 4) and their own-axes rates (B, N, 3)."""
     m, moment = lay.grain_mass_kg, lay.grain_moment_kgm2
     mass_rho = rho * m[:, None]  # (B, N, 3)
-    second = np.einsum("bgi,bgj->bij", mass_rho, rho)  # (B, 3, 3) sum m rho rho^T
+    second = sum_of_outer(mass_rho, rho)  # (B, 3, 3) sum m rho rho^T
     h = np.einsum("g,bgi->bi", moment, _rotate_by_quat(quat, omega_local)) + _axial(
-        np.einsum("bgi,bgj->bij", mass_rho, dv))
+        sum_of_outer(mass_rho, dv))
     energy = 0.5 * (np.einsum("bgi,g->b", omega_local * omega_local, moment) + np.einsum("bgi,g->b", dv * dv, m))
     j_world = (np.trace(second, axis1=1, axis2=2) + moment.sum())[:, None, None] * _EYE3 - second
     return h, energy, matmul(matmul(rot.transpose(0, 2, 1), j_world), rot)

@@ -93,6 +93,19 @@ def mat_t_vec_rows(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.einsum("...ji,...j->...i", m, v)
 
 
+def sum_of_outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum_k a_k b_k^T over the second-to-last axis: a, b (..., K, 3) -> (..., 3, 3).
+
+    As ``np.einsum("...ki,...kj->...ij", a, b)``, bit for bit, in nine contractions
+    over k, which NumPy's einsum runs several times faster than the one of nine outputs.
+    """
+    out = np.empty((*a.shape[:-2], 3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[..., i, j] = np.einsum("...k,...k->...", a[..., i], b[..., j])
+    return out
+
+
 def weighted_sum(w: np.ndarray, x: np.ndarray) -> np.ndarray:
     """sum_k w_k x_k: w (K,), x (K, ...) -> (...), as ``w @ x`` without BLAS."""
     return np.einsum("k,k...->...", w, x)

@@ -101,3 +101,10 @@ def test_elementwise_matches_numpy():
     np.testing.assert_array_equal(elementwise.cube(x), x * x * x)
     assert elementwise.exp(np.array([1000.0]))[0] == math.inf
     assert elementwise.arctan2(np.zeros((2, 3)), 1.0).shape == (2, 3)
+
+
+def test_sum_of_outer_is_the_einsum_bit_for_bit():
+    a, b = RNG.normal(size=(2, 7, 50, 3))
+    got = smallmat.sum_of_outer(a, b)
+    assert got.tobytes() == np.einsum("bki,bkj->bij", a, b).tobytes()
+    _close(got, a.transpose(0, 2, 1) @ b, 1e-14)

@@ -87,7 +87,9 @@ def run_one(spec: RunSpec) -> dict:
                       recording_name=f"run {spec.index} seed {spec.seed}")
     except recording.OutputError as exc:  # "cannot write PATH: [Errno N] ...": redone on --resume
         return run_document(spec, "failed", one_line(exc), time.perf_counter() - t0, {})
-    except Exception as exc:  # a run's failure is data: record it, let the batch go on
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a run's failure is data (sys.exit in user code too): record it, go on
         return run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"),
                             time.perf_counter() - t0, {})
     error = summary.get("error")
