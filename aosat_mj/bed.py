@@ -102,7 +102,7 @@ class LooseRegolith:
     solref_dampratio: float = 1.0  # [-] critical damping: inelastic, a settling bed
     restitution: float | None = None  # [-] in (0, 1); overrides solref_dampratio
     # [-] mu_r: rolling torque up to mu_r r N. Calibrated: with it the bed's angle of repose in
-    # the spinning chamber is 39.9 deg over four seeds (docs/grains.md), angular grains' 40
+    # the spinning chamber is 39-40 deg over four seeds (docs/grains.md), angular grains' 40
     # (Kleinhans et al. 2011).
     rolling_friction: float = 0.2
     torsional_friction: float = 0.2  # [-] mu_t: torque about the contact normal up to mu_t r N

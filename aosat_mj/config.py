@@ -142,8 +142,14 @@ class PhysicsSection:
 
     def __post_init__(self):
         _positive("physics.timestep_s", self.timestep_s, "s")
-        _positive("physics.max_momentum_drift", self.max_momentum_drift, "(a fraction)")
-        _positive("physics.max_rotation_per_step_rad", self.max_rotation_per_step_rad, "rad")
+        # Safety limits have a ceiling: past it the run they guard is no longer physics.
+        _require(0.0 < self.max_momentum_drift <= limits.MAX_MOMENTUM_DRIFT_CEILING, "physics.max_momentum_drift",
+                 self.max_momentum_drift, f"a fraction in (0, {limits.MAX_MOMENTUM_DRIFT_CEILING:g}]: a run whose "
+                 "angular momentum drifts further from what the torques explain is not physics")
+        _require(0.0 < self.max_rotation_per_step_rad <= limits.MAX_ROTATION_PER_STEP_CEILING_RAD,
+                 "physics.max_rotation_per_step_rad", self.max_rotation_per_step_rad,
+                 f"a rotation in (0, {limits.MAX_ROTATION_PER_STEP_CEILING_RAD:g}] rad: past a radian a step, "
+                 "the integrator's error is of the order of the motion")
         _positive("physics.control_period_s", self.control_period_s, "s")
         limits.steps_per_period("physics.control_period_s", self.control_period_s, "physics.timestep_s",
                                 self.timestep_s, PhysicsSection.timestep_s)
@@ -415,11 +421,13 @@ _SECTIONS = {f.name: f for f in dataclasses.fields(Scenario) if f.name != "event
 # --------------------------------------------------------------------------
 
 
-def _coerce(path: str, value: Any, default: Any) -> Any:
+def _coerce(path: str, value: Any, default: Any, annotation: str = "") -> Any:
     """Check ``value`` against the type of the field's default and convert it.
 
     Every number must be finite (no field takes NaN or infinity) and every
-    integer fit 64 bits; the field's own range is its section's to check.
+    integer fit 64 bits; the field's own range is its section's to check. A field
+    whose default is None takes what its ``annotation`` (the dataclass field's type,
+    as text) says: a list where it is a tuple, a number where it is a float.
     """
     if isinstance(default, bool):
         _require(isinstance(value, bool), path, value, "true or false")
@@ -431,14 +439,20 @@ def _coerce(path: str, value: Any, default: Any) -> Any:
     if isinstance(default, float) or default is None:  # None: an optional number, e.g. bdot.k
         if default is None and value is None:  # JSON's null (scenario.json): not given
             return None
-        if default is None and isinstance(value, (list, tuple)):  # an optional vector: its section checks the length
-            _require(all(map(limits.is_number, value)), path, value, "a list of finite numbers")
+        wants_list = "tuple" in annotation
+        if default is None and (wants_list or isinstance(value, (list, tuple))):
+            # an optional vector: its section checks the length
+            _require(isinstance(value, (list, tuple)) and all(map(limits.is_number, value)), path, value,
+                     "a list of finite numbers, e.g. [2e-4]")
             return tuple(float(x) for x in value)
         _require(limits.is_number(value), path, value, "a finite number")
         return float(value)
     if isinstance(default, str):
         if isinstance(value, datetime.datetime) and path.endswith("_utc"):
             return _utc_text(path, value)
+        if isinstance(value, (datetime.date, datetime.time)) and path.endswith("_utc"):
+            _require(False, path, value, "a date and a time of day with its zone, e.g. 2027-01-01T12:00:00Z "
+                                         "(a TOML date or time alone does not say which instant)")
         _require(isinstance(value, str), path, value, "a string")
         return value
     if isinstance(default, tuple):
@@ -458,13 +472,14 @@ def _utc_text(path: str, moment: datetime.datetime) -> str:
 def _section_from_dict(name: str, cls: type, table: Any) -> Any:
     _require(isinstance(table, Mapping), name, table, "a table")
     defaults = cls()
-    known = {f.name for f in dataclasses.fields(cls)}
+    annotations = {f.name: str(f.type) for f in dataclasses.fields(cls)}
+    known = set(annotations)
     kwargs = {}
     for key, value in table.items():
         if key not in known:
             raise ConfigError(f"unknown key {name}.{key}: allowed keys of [{name}] are "
                               + ", ".join(sorted(known)))
-        kwargs[key] = _coerce(f"{name}.{key}", value, getattr(defaults, key))
+        kwargs[key] = _coerce(f"{name}.{key}", value, getattr(defaults, key), annotations[key])
     try:
         return cls(**kwargs)
     except ConfigError:

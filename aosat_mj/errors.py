@@ -19,7 +19,26 @@ class UserCodeError(SimulationError):
 def require(ok: bool, field_name: str, value: object, allowed: str) -> None:
     """Raise ConfigError "FIELD = VALUE is not allowed: expected ALLOWED" unless ``ok``."""
     if not ok:
-        raise ConfigError(f"{field_name} = {value!r} is not allowed: expected {allowed}")
+        raise ConfigError(f"{field_name} = {shown(value)} is not allowed: expected {allowed}")
+
+
+def shown(value: object) -> str:
+    """A value as the user wrote it in TOML where Python would print it otherwise.
+
+    Numbers, strings and lists read as Python's repr, which TOML shares (but for the
+    quotes); dates and times in ISO 8601, booleans as true and false, tables inline.
+    """
+    import datetime
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (datetime.date, datetime.time)):  # datetime is a date
+        return value.isoformat()
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(shown(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {shown(v)}" for k, v in value.items()) + "}"
+    return repr(value)
 
 
 def one_line(error: BaseException | str) -> str:

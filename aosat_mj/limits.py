@@ -29,6 +29,10 @@ MAX_STEPS_PER_CONTROL = 100_000
 # [-] relative slack for "an integer multiple": 0.1 s in 33321.6 s is 333216.00000000006
 # periods in floating point; a time off the grid by a whole microsecond in 1e6 s is not.
 GRID_RTOL = 1e-9
+# Ceilings of the numerical-health limits (physics.max_momentum_drift, max_rotation_per_step_rad):
+# a run past them is not physics, whatever the user allows.
+MAX_MOMENTUM_DRIFT_CEILING = 0.1  # [-] of the momentum's scale
+MAX_ROTATION_PER_STEP_CEILING_RAD = 1.0  # [rad] RK4's error on a 1 rad turn is ~1e-2 a step
 
 # [B] records a run may hold in memory: the step and derived fields of every record
 # (aosat_mj.records) and the particle samples. 2 GiB: a 1e6 s run at 10 Hz (about
@@ -179,12 +183,18 @@ def epoch_year(epoch_utc: str, after_s: float = 0.0) -> float:
 
 
 def check_run_size(scenario) -> None:
-    """A scenario's duration and events on the control grid, the wheel within its limit, the records
-    within ``MAX_RECORD_BYTES`` (``aosat_mj.config``'s docstring)."""
+    """A scenario's duration, events and the flight software's periods on the control grid, the wheel
+    within its limit, the records within ``MAX_RECORD_BYTES`` (``aosat_mj.config``'s docstring)."""
     period, duration = scenario.physics.control_period_s, scenario.scenario.duration_s
     n_steps = grid_steps("scenario.duration_s", duration, period, "physics.control_period_s")
     for e in scenario.events:
         grid_steps("events.t_s", e.t_s, period, "physics.control_period_s", minimum=0)
+    # The flight software's clocks tick on control steps: a period between two would fly as another.
+    if scenario.estimator.type == "mekf":
+        grid_steps("estimator.period_s", scenario.estimator.period_s, period, "physics.control_period_s")
+    if scenario.star_tracker.enabled:
+        grid_steps("star_tracker.update_period_s", scenario.star_tracker.update_period_s, period,
+                   "physics.control_period_s")
     w_max = scenario.reaction_wheel.max_speed_rpm
     wheel = scenario.initial.wheel_speed_rpm
     require(abs(wheel) <= w_max, "initial.wheel_speed_rpm", wheel,

@@ -82,10 +82,30 @@ SCENARIO_CASES = {
     "density-tiny": (["--set", "regolith.grain_density_kg_m3=1e-3"], "regolith.mass_kg"),
     # wrong types, and odd text
     "string-for-number": (["--set", "physics.timestep_s=fast"], "physics.timestep_s = 'fast'"),
-    "bool-for-number": (["--set", "physics.timestep_s=true"], "physics.timestep_s = True"),
+    "bool-for-number": (["--set", "physics.timestep_s=true"], "physics.timestep_s = true"),
     "table-for-vector": (["--set", "initial.omega_body_rpm={a=1}"], "initial.omega_body_rpm"),
     "list-for-string": (["--set", "controller.type=[1]"], "controller.type = [1]"),
     "newline-in-key": (["--set", "physics.time\nstep=1"], "physics.time"),
+    # a safety limit has a ceiling: past it the run is not physics
+    "drift-limit-lifted": (["--set", "physics.max_momentum_drift=1e300"],
+                           "physics.max_momentum_drift = 1e+300 is not allowed: expected a fraction in (0, 0.1]"),
+    "rotation-limit-lifted": (["--set", "physics.max_rotation_per_step_rad=1e300"],
+                              "physics.max_rotation_per_step_rad = 1e+300 is not allowed: expected a rotation in "
+                              "(0, 1] rad"),
+    # the flight software's periods tick on the control grid: refused with the nearest, never rounded
+    "estimator-period-tiny": (["--set", "estimator.period_s=1e-9"],
+                              "estimator.period_s = 1e-09 is not allowed: expected a multiple of "
+                              "physics.control_period_s = 0.1 s (the control grid), e.g. 0.1"),
+    "estimator-period-between": (["--set", "estimator.period_s=0.25"], "e.g. 0.2 or 0.3"),
+    "tracker-period-between": (["--set", "star_tracker.enabled=true", "--set", "star_tracker.update_period_s=0.15"],
+                               "star_tracker.update_period_s = 0.15 is not allowed"),
+    # messages speak TOML
+    "toml-date-for-datetime": (["--set", "orbit.epoch_utc=2027-01-01"],
+                               "orbit.epoch_utc = 2027-01-01 is not allowed: expected a date and a time of day"),
+    "toml-time-for-datetime": (["--set", "orbit.epoch_utc=12:00:00"], "orbit.epoch_utc = 12:00:00 is not allowed"),
+    "scalar-for-list": (["--set", "controller.type=python", "--set", 'controller.factory="x.py:make"',
+                         "--set", "controller.parameters=3"],
+                        "controller.parameters = 3 is not allowed: expected a list of finite numbers"),
     "unicode-value": (["--set", "controller.type=\u00e9\u00e8\u2603"], "controller.type"),
 }
 
@@ -233,3 +253,16 @@ def test_sweep_runs_at_the_cap_are_allowed_in_the_head():
     head: dict = {}
     sweep._check_runs_and_duration(head, limits.MAX_SWEEP_RUNS, None, "sweep")
     assert head["runs"] == limits.MAX_SWEEP_RUNS
+
+
+
+def test_the_ceilings_themselves_fly(tmp_path):
+    """A limit at its ceiling is a choice the run can still honour."""
+    assert main(["run", "tumble", "--duration", "0.2", "--quiet", "--set", "physics.max_momentum_drift=0.1",
+                 "--set", "physics.max_rotation_per_step_rad=1"]) == 0
+
+
+def test_a_period_that_does_not_fly_is_not_checked():
+    """The truth estimator has no period, a tracker not fitted none either: neither is refused."""
+    assert main(["run", "tumble", "--duration", "0.2", "--quiet", "--set", "estimator.type=truth",
+                 "--set", "estimator.period_s=0.25", "--set", "star_tracker.update_period_s=0.15"]) == 0

@@ -226,14 +226,24 @@ def test_a_frictionless_bed_settles_to_the_centrifugal_equipotential():
 # ---------------------------------------------------------------- the calibration
 
 
+def _repose(seed: int):
+    return tilt_test(LooseRegolith(count=1000, seed=seed), settle_s=20.0, tilt_rate_deg_s=0.25,
+                     max_tilt_deg=66.0)
+
+
 @pytest.mark.slow
 def test_the_default_bed_holds_the_angle_of_repose_of_angular_grains():
     # The repose test (aosat_mj.repose) on 1000 grains of the default bed: Kleinhans et al.
     # (Journal of Geophysical Research 116, E11004, 2011) measured about 40 deg for angular
-    # grains in rotating drums from 0.1 to 1 g. This is seed 0 (40.8 deg). Tolerance 3 deg:
-    # four seeds gave 40.8, 42.0, 39.6 and 37.1 deg (mean 39.9, sd 2.1): 3 deg is 1.4 of
-    # one seed's standard deviations, room for seed 0 while the bed's mean is on target.
-    # About 3 min.
-    run = tilt_test(LooseRegolith(count=1000), settle_s=20.0, tilt_rate_deg_s=0.25, max_tilt_deg=66.0)
-    assert run.repose_angle_deg == pytest.approx(40.0, abs=3.0)
-    assert 40.0 <= run.failure_tilt_deg <= 60.0  # it held, then failed, inside the test's window
+    # grains in rotating drums from 0.1 to 1 g. One seed is one realisation of a chaotic bed
+    # (an ulp moves seed 0 by 7 deg), so the calibration is held on the mean of seeds 0-3:
+    # this release gave 33.7, 42.8, 40.9 and 38.4 deg (mean 39.0, sd 3.9, so the mean's
+    # standard error is 2.0 deg). Tolerance 3 deg, 1.5 standard errors. About 7 min on 2 cores.
+    import concurrent.futures
+    import multiprocessing
+
+    with concurrent.futures.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        runs = list(pool.map(_repose, range(4)))
+    assert np.mean([r.repose_angle_deg for r in runs]) == pytest.approx(40.0, abs=3.0)
+    for run in runs:  # each held, then failed, inside the test's window
+        assert 40.0 <= run.failure_tilt_deg <= 60.0

@@ -80,7 +80,7 @@ def test_a_30000_rpm_tumble_stops_on_the_rotation_per_step_and_keeps_its_records
 
 def test_with_the_rotation_limit_lifted_the_momentum_books_stop_it():
     # The same tumble at 1e-4 s steps turns 0.54 rad a step: 17 % of H is lost by 10 s.
-    scenario = load_scenario("tumble", [FAST_TUMBLE, "physics.max_rotation_per_step_rad=10"], duration_s=20.0)
+    scenario = load_scenario("tumble", [FAST_TUMBLE, "physics.max_rotation_per_step_rad=1"], duration_s=20.0)
     result = Simulator(scenario).run()
     assert result.error.startswith("the angular momentum diverged by t = 10.000 s")
     assert result.summary["momentum_drift_max_rel"] > 0.1
@@ -98,7 +98,7 @@ def test_a_loose_bed_tumbling_at_5_rpm_drifts_at_the_contact_steps_first_order()
         data["scenario"].update(name="loose-tumble", duration_s=140.0)
         data["events"] = [{"t_s": 60.0, "action": "release"}]
         data["contacts"] = {"timestep_s": step_s}
-        data["physics"] = {"max_momentum_drift": 1.0}  # measure it, do not stop on it
+        data["physics"] = {"max_momentum_drift": 0.1}  # its ceiling: measure it, do not stop on it
         result = Simulator(scenario_from_dict(data)).run()
         assert result.error is None and result.summary["release"]["t_s"] == 60.0
         drift[step_s] = result.summary["momentum_drift_max_rel"]

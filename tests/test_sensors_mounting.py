@@ -110,7 +110,7 @@ def test_default_mounting_sigmas_are_the_stated_ones():
                                           (SunSensorParams, "sun_sensor")])
 def test_bad_mounting_values_are_one_line_config_errors(cls, section):
     cases = [
-        (dict(misalignment_rad=(0.0, 0.0)), rf"{section}\.misalignment_rad = \(0\.0, 0\.0\) is not allowed"),
+        (dict(misalignment_rad=(0.0, 0.0)), rf"{section}\.misalignment_rad = \[0\.0, 0\.0\] is not allowed"),
         (dict(misalignment_rad=(0.0, 0.2, 0.0)), rf"{section}\.misalignment_rad = \[0\.0, 0\.2, 0\.0\] is not allowed"),
         (dict(misalignment_sigma_rad=-1e-3), rf"{section}\.misalignment_sigma_rad = -0\.001 is not allowed"),
         (dict(scale_factor_error=(0.5, 0.0, 0.0)), rf"{section}\.scale_factor_error = \[0\.5, 0\.0, 0\.0\]"),

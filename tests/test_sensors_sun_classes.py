@@ -116,9 +116,9 @@ def test_fine_noise_is_its_stated_sigma():
 @pytest.mark.parametrize("kwargs, pattern", [
     (dict(kind="medium"), r"sun_sensor\.kind = 'medium' is not allowed: expected 'fine' or 'coarse' or "
                           r"'ideal_full_sky'"),
-    (dict(boresight_body=(0.0, 0.0, 0.0)), r"sun_sensor\.boresight_body = \(0\.0, 0\.0, 0\.0\) is not allowed: "
+    (dict(boresight_body=(0.0, 0.0, 0.0)), r"sun_sensor\.boresight_body = \[0\.0, 0\.0, 0\.0\] is not allowed: "
                                            r"expected a direction"),
-    (dict(boresight_body=(1.0, 0.0)), r"sun_sensor\.boresight_body = \(1\.0, 0\.0\) is not allowed"),
+    (dict(boresight_body=(1.0, 0.0)), r"sun_sensor\.boresight_body = \[1\.0, 0\.0\] is not allowed"),
     (dict(fov_half_angle_rad=-0.1), r"sun_sensor\.fov_half_angle_rad = -0\.1 is not allowed"),
     (dict(kind="coarse", fov_half_angle_rad=1.0), r"sun_sensor\.fov_half_angle_rad = 1\.0 is not allowed: "
                                                   r"expected none for sun_sensor\.kind = 'coarse'"),

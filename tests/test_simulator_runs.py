@@ -296,12 +296,15 @@ def test_commanded_mode_event_switches_at_its_time(tmp_path):
 def test_unstable_run_stops_with_the_time_and_keeps_finite_records():
     # MuJoCo's explicit Euler at 0.1 s on the 35 rpm tumble (omega dt = 0.6 rad)
     # blows up within seconds (docs/physics.md section 10). The books and the rotation
-    # limit, which would stop it first (test_numerical_health.py), are lifted so that
-    # the state itself goes non-finite.
+    # limit, which would stop it first (test_numerical_health.py) and which a scenario
+    # cannot lift past their ceilings, are lifted here inside the simulator, so that the
+    # state itself goes non-finite and the last guard is the one tested.
     scenario = tumble_scenario(600.0, physics={"timestep_s": 0.1, "control_period_s": 0.1,
-                                               "integrator": "Euler", "max_rotation_per_step_rad": 1e9,
-                                               "max_momentum_drift": 1e6})
-    result = Simulator(scenario).run()
+                                               "integrator": "Euler"})
+    sim = Simulator(scenario)
+    sim._max_rotation_per_step = math.inf
+    sim.books.max_momentum_drift = math.inf
+    result = sim.run()
     assert result.error is not None
     match = re.search(r"t = (\d+\.\d+) s", result.error)
     assert match, result.error
