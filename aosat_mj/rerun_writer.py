@@ -69,6 +69,7 @@ rigid run broadcasts one value), and at the decimated 3D frames otherwise.
 
 from __future__ import annotations
 
+import errno
 import os
 import uuid
 from collections.abc import Mapping, Sequence
@@ -76,6 +77,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import rerun as rr
 
+from aosat_mj.errors import one_line
 from aosat_mj.recording import atomic_write
 from aosat_mj.records import STEP_CHANGE_KEYS, change_rows
 from aosat_mj.rerun_style import (  # noqa: F401 (the helpers are re-exported for callers)
@@ -566,6 +568,15 @@ def rrd_writer(records: Mapping[str, np.ndarray], geometry: Mapping, *, applicat
         raise RuntimeError("rerun logging is disabled (RERUN=off?): cannot write a recording")
 
     def write(tmp: str) -> None:
+        try:
+            write_recording(tmp)
+        except RuntimeError as exc:  # Rerun's file writer does not say why it stopped
+            cause = _writer_os_error(tmp, exc)
+            if cause is None:
+                raise
+            raise cause from None
+
+    def write_recording(tmp: str) -> None:
         rec.save(tmp)
         try:
             if recording_name is not None:
@@ -581,3 +592,24 @@ def rrd_writer(records: Mapping[str, np.ndarray], geometry: Mapping, *, applicat
             rec.disconnect()
 
     return write
+
+
+_FULL_DISK_BYTES = 1 << 20  # [B] free space under which a failed write is taken for a full disk
+
+
+def _writer_os_error(path: str, exc: RuntimeError) -> OSError | None:
+    """The OSError behind a failure of Rerun's file writer, which raises a bare RuntimeError
+    ("File-writer thread shut down prematurely"): ENOSPC where the folder has no room
+    left, EIO for any other failure of the writer; None for a RuntimeError of another kind.
+    As an OSError it becomes the run's ``OutputError`` (exit 4; a batch flies it again on
+    ``--resume``)."""
+    try:
+        st = os.statvfs(os.path.dirname(os.path.abspath(path)))
+        full = st.f_bavail * st.f_frsize < _FULL_DISK_BYTES
+    except (OSError, AttributeError):  # no statvfs (Windows): not known to be full
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), path)
+    if "writer" in str(exc).lower():
+        return OSError(errno.EIO, f"the Rerun file writer stopped ({one_line(exc)})", path)
+    return None

@@ -191,3 +191,31 @@ def test_outputs_of_the_previous_run_that_are_not_rewritten_go(tmp_path):
     (out / "summary.json").write_text("{}\n")
     assert check_outputs(out) == [f"{str(out / 'summary.json')!r} is not the file the manifest lists "
                                   "(sha256 differs)"]
+
+
+@pytest.mark.parametrize("free_bytes, errno_name", [(0, "28"), (1 << 30, "5")], ids=["full", "other"])
+def test_the_rerun_writer_failing_is_an_output_error_naming_the_path(tmp_path, monkeypatch, capsys, free_bytes,
+                                                                     errno_name):
+    """Rerun's file writer raises a bare RuntimeError when its thread stops (a full disk, say):
+    the run ends as any write fault does, exit 4 with the path and an errno, nothing of it left,
+    and a batch would fly it again on --resume (its error starts "cannot write ")."""
+    import types
+
+    import rerun as rr
+
+    from aosat_mj import rerun_writer
+    from aosat_mj.cli import main
+
+    def stopped(self, *args, **kwargs):
+        raise RuntimeError("File-writer thread shut down prematurely")
+
+    monkeypatch.setattr(rr.RecordingStream, "flush", stopped)
+    monkeypatch.setattr(rerun_writer.os, "statvfs", lambda path: types.SimpleNamespace(
+        f_bavail=free_bytes, f_frsize=1), raising=False)
+    out = tmp_path / "out"
+    assert main(["run", "tumble", "--duration", "1", "--quiet", "--out", str(out),
+                 "--rerun", str(out / "run.rrd")]) == 4
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"aosat-mj: cannot write {out / 'run.rrd'}: [Errno {errno_name}]"), err
+    assert len(err.splitlines()) == 1
+    assert sorted(p.name for p in out.iterdir()) == []  # all or nothing: no record, no recording, no temporary
