@@ -37,8 +37,9 @@ def is_chamber_wall(contype: int, conaffinity: int) -> bool:
 
 def check_regolith_mass(mass_kg: float) -> None:
     """Raise ConfigError naming ``regolith.mass_kg`` unless it is a mass the chamber can hold [kg]."""
-    _require(0 < mass_kg <= limits.MAX_REGOLITH_MASS_KG, "regolith.mass_kg", mass_kg,
-             f"a mass in (0, {limits.MAX_REGOLITH_MASS_KG:g}] kg (the chamber full of solid iron-nickel)")
+    _require(limits.MIN_REGOLITH_MASS_KG <= mass_kg <= limits.MAX_REGOLITH_MASS_KG, "regolith.mass_kg", mass_kg,
+             f"a mass in [{limits.MIN_REGOLITH_MASS_KG:g}, {limits.MAX_REGOLITH_MASS_KG:g}] kg (a microgram to the "
+             "chamber full of solid iron-nickel)")
 
 
 @dataclass(frozen=True)

@@ -248,7 +248,7 @@ class RegolithSection:
     def __post_init__(self):
         _require(self.state in ("stowed", "lumped", "loose"), "regolith.state", self.state,
                  '"stowed", "lumped" or "loose"')
-        from aosat_mj.model import _chamber_of, check_bed_fits
+        from aosat_mj.model import _chamber_of
 
         check_regolith_mass(self.mass_kg)
 
@@ -256,9 +256,9 @@ class RegolithSection:
         _require(bool(_chamber_of(None).contains(np.array([p]))[0]), "regolith.position_body_m", p,
                  "a point inside the chamber, x and y in [-0.045, 0.045] m, z in [-0.05, 0.15] m")
 
-        # Validates the bed's parameters, naming them regolith.*, and that it fits the chamber
-        # (for every seed: the lattice's capacity depends on the largest radius only).
-        check_bed_fits(self.bed(seed=0))
+        # Validates the bed's parameters, naming them regolith.*; whether it fits the chamber
+        # is the scenario's to check, where a bed flies (Scenario.__post_init__).
+        self.bed(seed=0)
 
     def bed(self, seed: int) -> LooseRegolith:
         """The loose bed these parameters describe, seeded."""
@@ -378,6 +378,11 @@ class Scenario:
             raise ConfigError(f"events.t_s = {releases[0].t_s} of the release is not allowed: expected a "
                               f"time before the run's end, scenario.duration_s = {self.scenario.duration_s} s")
         if releases or self.regolith.state == "loose":
+            from aosat_mj.model import check_bed_fits
+
+            # The grains fit the chamber (for every seed: the lattice's capacity depends on the
+            # largest radius only); a stowed or lumped payload that never goes loose has no grains.
+            check_bed_fits(self.regolith.bed(seed=0))
             c, period = self.contacts, self.physics.control_period_s
             _require(limits.whole_steps(period, c.timestep_s) is not None, "contacts.timestep_s", c.timestep_s,
                      f"a divisor of physics.control_period_s = {period:g} s, at most "

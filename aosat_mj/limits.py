@@ -67,6 +67,9 @@ MAX_GRAIN_DENSITY_KG_M3 = 22_600.0
 # [kg] regolith mass: the shipped chamber (90 x 90 x 200 mm, 1.62 L) full of solid
 # iron-nickel (7,900 kg/m^3, the densest meteorite) holds 12.8 kg.
 MAX_REGOLITH_MASS_KG = 12.8
+# [kg] a microgram: MuJoCo gives a body lighter than mjMINVAL (1e-15 kg) no mass at all, and
+# the records' regolith centre of mass is then 0 / 0.
+MIN_REGOLITH_MASS_KG = 1e-9
 # [-] lattice cells the loose bed's packing enumerates (aosat_mj.model): about 100 B each,
 # so 2e6 cells take 0.2 GB; a 0.46 mm particle in the shipped chamber reaches it.
 MAX_LATTICE_CELLS = 2_000_000

@@ -79,7 +79,8 @@ SCENARIO_CASES = {
     "mass-huge": (["--set", "regolith.mass_kg=1e6"], "regolith.mass_kg = 1000000.0"),
     "mass-too-big-for-bed": (["--set", "regolith.mass_kg=5", "--set", "regolith.state=loose"],
                              "regolith.mass_kg = 5.0"),
-    "density-tiny": (["--set", "regolith.grain_density_kg_m3=1e-3"], "regolith.mass_kg"),
+    "density-tiny": (["--set", "regolith.grain_density_kg_m3=1e-3", "--set", "regolith.state=loose"],
+                     "regolith.mass_kg"),
     # wrong types, and odd text
     "string-for-number": (["--set", "physics.timestep_s=fast"], "physics.timestep_s = 'fast'"),
     "bool-for-number": (["--set", "physics.timestep_s=true"], "physics.timestep_s = true"),
@@ -266,3 +267,17 @@ def test_a_period_that_does_not_fly_is_not_checked():
     """The truth estimator has no period, a tracker not fitted none either: neither is refused."""
     assert main(["run", "tumble", "--duration", "0.2", "--quiet", "--set", "estimator.type=truth",
                  "--set", "estimator.period_s=0.25", "--set", "star_tracker.update_period_s=0.15"]) == 0
+
+
+@pytest.mark.parametrize("state", ["stowed", "lumped"])
+def test_the_grain_size_rule_applies_only_where_grains_fly(state):
+    """12.8 kg, the documented maximum, is a payload a block or a point mass can be; as 200 grains
+    of 3300 kg/m^3 they would not fit the chamber, which matters only if the bed goes loose."""
+    scenario = load_scenario("detumble", [f"regolith.state={state}", "regolith.mass_kg=12.8"], duration_s=1.0)
+    assert scenario.regolith.mass_kg == 12.8
+    with pytest.raises(ConfigError, match="regolith.mass_kg = 12.8 is not allowed with regolith.count = 200"):
+        load_scenario("detumble", ["regolith.state=loose", "regolith.mass_kg=12.8"], duration_s=1.0)
+    data_events = [f"regolith.state={state}", "regolith.mass_kg=12.8"]
+    if state == "stowed":  # a release would let the grains go: the rule applies again
+        with pytest.raises(ConfigError, match="its particles would be up to"):
+            load_scenario("spin-loose", data_events, duration_s=20.0)
