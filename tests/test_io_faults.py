@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -219,3 +220,21 @@ def test_the_rerun_writer_failing_is_an_output_error_naming_the_path(tmp_path, m
     assert err.startswith(f"aosat-mj: cannot write {out / 'run.rrd'}: [Errno {errno_name}]"), err
     assert len(err.splitlines()) == 1
     assert sorted(p.name for p in out.iterdir()) == []  # all or nothing: no record, no recording, no temporary
+
+
+def test_a_killed_runs_temporaries_are_removed_by_the_next_run(tmp_path):
+    """A run killed while it wrote leaves .NAME.XXXX.part files: the next run into the folder removes
+    those written before it began, and keeps any newer one (another writer's, staging now)."""
+    out = tmp_path / "out"
+    out.mkdir()
+    stale = [out / ".records.parquet.k1ll3d.part", out / ".run.rrd.abc123.part"]
+    for path in stale:
+        path.write_bytes(b"half a file")
+        os.utime(path, (time.time() - 3600, time.time() - 3600))
+    newer = out / ".summary.json.n0w.part"
+    newer.write_bytes(b"{")
+    os.utime(newer, (time.time() + 3600, time.time() + 3600))
+    fly(tumble(1), out)
+    assert not any(p.exists() for p in stale)
+    assert newer.exists()
+    assert (out / MANIFEST).exists()
