@@ -153,6 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="also write each run's records as runs/run_NNNNNN.parquet")
     batch.add_argument("--save-rrd", action="store_true",
                        help="also write each run's Rerun recording as runs/run_NNNNNN.rrd")
+    batch.add_argument("--run-timeout", type=_number, default=None, metavar="S",
+                       help="stop a run past S seconds of wall-clock time and record it as failed (default: "
+                            "600 s plus twice its simulated time)")
     batch.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     batch.set_defaults(func=_cmd_batch)
 
@@ -327,7 +330,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     stats = run_batch(args.sweep, args.out, workers=args.workers, executor=args.executor,
                       scheduler=args.scheduler, resume=args.resume, quick=args.quick,
                       save_records=args.save_records, save_rrd=args.save_rrd,
-                      progress=not args.quiet and sys.stderr.isatty(), overrides=args.overrides)
+                      progress=not args.quiet and sys.stderr.isatty(), overrides=args.overrides,
+                      run_timeout_s=args.run_timeout)
     if not args.quiet:
         print(batch_line(stats))
     return 0

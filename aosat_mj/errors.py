@@ -12,6 +12,13 @@ class SimulationError(RuntimeError):
     """A run went unstable (MuJoCo warning or NaN); the message names the time."""
 
 
+class RunOverBudget(BaseException):
+    """A run went past its wall-clock budget (``aosat-mj batch --run-timeout``).
+
+    Not an Exception, so that no ``except Exception`` on the way, the user's included,
+    can swallow it."""
+
+
 class UserCodeError(SimulationError):
     """A user's law or controller misbehaved in flight; the message names the time, mode and law."""
 

@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from aosat_mj.errors import ConfigError, one_line
+from aosat_mj.errors import ConfigError, RunOverBudget, one_line
 from controllers.base import ActuatorCommand, Navigation
 
 if TYPE_CHECKING:
@@ -216,7 +216,7 @@ class GuardedLaw:
         except _OverBudget:
             raise LawError(f"{self.who} took longer than controller.law_budget_s = {self.budget_s:g} s "
                            "of wall-clock time in one call") from None
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, RunOverBudget):  # the user's, or the whole run's budget: not the law's
             raise
         except BaseException as exc:  # SystemExit included: a law cannot end the process
             raise LawError(f"{self.who} raised {_what(exc)}") from None
@@ -254,8 +254,15 @@ class _OverBudget(BaseException):
 @contextlib.contextmanager
 def _wall_clock_alarm(budget_s: float):
     """Interrupt the block after ``budget_s`` of wall-clock time, where a timer signal can
-    (the main thread of a Unix process); elsewhere the caller measures after the call."""
+    (the main thread of a Unix process); elsewhere the caller measures after the call.
+
+    A timer already running (a batch run's budget) is left to fire if it comes first, and
+    otherwise set going again, less the time the block took, when the block ends."""
     if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    outer_s = signal.getitimer(signal.ITIMER_REAL)[0]
+    if 0.0 < outer_s <= budget_s:  # the outer budget ends first: its own handler stops the run
         yield
         return
 
@@ -264,11 +271,14 @@ def _wall_clock_alarm(budget_s: float):
 
     previous = signal.signal(signal.SIGALRM, expire)
     signal.setitimer(signal.ITIMER_REAL, budget_s)
+    start = time.monotonic()
     try:
         yield
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0.0)
         signal.signal(signal.SIGALRM, previous)
+        if outer_s > 0.0:  # the outer budget goes on; past its end already, it fires at once
+            signal.setitimer(signal.ITIMER_REAL, max(outer_s - (time.monotonic() - start), 1e-6))
 
 
 def code_digest(scenario: Scenario) -> dict[str, str]:

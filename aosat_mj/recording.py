@@ -84,7 +84,8 @@ def signals_deferred():
         return
     caught: list[int] = []
     previous = {}
-    for signum in (signal.SIGINT, signal.SIGTERM):
+    # SIGALRM too: a run's wall-clock budget (aosat_mj.batch) expires after the renames, not between.
+    for signum in (signal.SIGINT, signal.SIGTERM, *((signal.SIGALRM,) if hasattr(signal, "SIGALRM") else ())):
         handler = signal.getsignal(signum)
         if handler is not None:  # None: installed outside Python, left alone
             previous[signum] = signal.signal(signum, lambda n, frame: caught.append(n))

@@ -210,3 +210,22 @@ def test_a_batch_records_a_failing_law_and_goes_on_and_refuses_to_resume_on_othe
     assert main(["batch", "sweep.toml", "--out", str(out), "--workers", "1", "--quiet", "--resume"]) == 2
     line = one_error_line(capsys)
     assert "--resume refused: controller.detumble_factory's code changed" in line and "law.py sha256" in line
+
+
+def test_a_run_past_its_budget_is_stopped_and_the_batch_goes_on(in_tmp, capsys):
+    """A law that stalls a little at every call, within its own budget: the whole run runs past
+    --run-timeout, is stopped and recorded as failed, and the batch finishes."""
+    _law(in_tmp, "time.sleep(0.05)")  # 0.05 s a call from t = 2 s: the 4 s run takes about 1 s more
+    (in_tmp / "sweep.toml").write_text(SWEEP)
+    out = in_tmp / "batch"
+    assert main(["batch", "sweep.toml", "--out", str(out), "--workers", "1", "--quiet", "--run-timeout", "0.5"]) == 0
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["status"] for r in rows] == ["failed", "failed"]
+    assert all("took longer than --run-timeout = 0.5 s" in r["error"] for r in rows)
+
+
+def test_a_bad_run_timeout_is_refused(in_tmp, capsys):
+    _law(in_tmp, "pass")
+    (in_tmp / "sweep.toml").write_text(SWEEP)
+    assert main(["batch", "sweep.toml", "--out", str(in_tmp / "b"), "--run-timeout", "0"]) == 2
+    assert "--run-timeout = 0.0 is not allowed" in capsys.readouterr().err

@@ -54,27 +54,61 @@ State that cannot go stale or double up:
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import dataclasses
 import datetime
 import errno
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 from collections import deque
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-from aosat_mj import __version__, recording
+from aosat_mj import __version__, limits, recording
 from aosat_mj.batch.lifeline import die_with_parent
 from aosat_mj.batch.results import (STATUSES, flatten_summary, read_json_object, run_document, run_file_state,
                                     run_name, write_results)
 from aosat_mj.batch.sweep import RunSpec, Sweep, load_sweep
-from aosat_mj.errors import ConfigError, one_line
+from aosat_mj.errors import ConfigError, RunOverBudget, one_line
 from aosat_mj.plugins import code_digest
 from aosat_mj.errors import require as _require
 
 DASK_CONNECT_TIMEOUT_S = 10.0  # [s] to reach a --scheduler before giving up
 _SHOW_FAILED = 10  # failed runs whose error and command are printed; the rest are in the files
+
+
+@contextlib.contextmanager
+def wall_clock_budget(budget_s: float | None):
+    """Raise ``RunOverBudget`` into the block after ``budget_s`` of wall-clock time (None: no budget).
+
+    A timer signal does it, which only the main thread of a Unix process can take: a
+    pool's workers have it; a Dask worker's thread does not, and flies unbudgeted.
+    """
+    if budget_s is None or not hasattr(signal, "setitimer") \
+            or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def expire(signum, frame):
+        raise RunOverBudget
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, budget_s)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def default_run_timeout_s(duration_s: float) -> float:
+    """The wall-clock budget of a run that simulates ``duration_s`` [s]: 10 minutes, plus twice the
+    simulated time (the slowest shipped case, 3000 loose grains, flies at about real time)."""
+    return 600.0 + 2.0 * duration_s
 
 
 def run_one(spec: RunSpec) -> dict:
@@ -83,8 +117,12 @@ def run_one(spec: RunSpec) -> dict:
     try:
         from aosat_mj.run import fly
 
-        summary = fly(spec.scenario, records_path=spec.records_path, rrd=spec.rrd_path,
-                      recording_name=f"run {spec.index} seed {spec.seed}")
+        with wall_clock_budget(spec.timeout_s):
+            summary = fly(spec.scenario, records_path=spec.records_path, rrd=spec.rrd_path,
+                          recording_name=f"run {spec.index} seed {spec.seed}")
+    except RunOverBudget:
+        return run_document(spec, "failed", f"the run took longer than --run-timeout = {spec.timeout_s:g} s of "
+                            "wall-clock time, and was stopped", time.perf_counter() - t0, {})
     except recording.OutputError as exc:  # "cannot write PATH: [Errno N] ...": redone on --resume
         return run_document(spec, "failed", one_line(exc), time.perf_counter() - t0, {})
     except KeyboardInterrupt:
@@ -343,7 +381,7 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
               executor: str = "local", scheduler: str | None = None, resume: bool = False,
               quick: bool = False, save_records: bool = False, save_rrd: bool = False, progress: bool = True,
               runner: Callable[[RunSpec], dict] = run_one, log: Callable[[str], None] | None = None,
-              overrides: Sequence[str] = ()) -> dict:
+              overrides: Sequence[str] = (), run_timeout_s: float | None = None) -> dict:
     """Run a sweep into folder ``out``; statistics of what was done.
 
     Everything that can be wrong with the input (the sweep, its keys and
@@ -351,7 +389,9 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
     ConfigError before ``out`` is touched. ``runner`` flies one RunSpec in a
     worker (``run_one``; a module-level function, as the pool pickles it).
     ``log`` takes the lines about failed runs (default: stderr). ``overrides``:
-    ``section.key=value`` items over the sweep's [set] (``load_sweep``).
+    ``section.key=value`` items over the sweep's [set] (``load_sweep``). ``run_timeout_s``:
+    each run's wall-clock budget [s], past which it is stopped and recorded as failed
+    (default ``default_run_timeout_s`` of its simulated time).
 
     Returns ``{"name", "out", "n_runs", "n_done", "n_skipped", "ok", "failed",
     "diverged", "workers", "executor", "validate_s", "execute_s", "run_wall_s"}``
@@ -365,6 +405,8 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     _require(isinstance(workers, int) and workers >= 1, "--workers", workers, "an integer >= 1")
+    _require(run_timeout_s is None or (limits.is_number(run_timeout_s) and run_timeout_s > 0), "--run-timeout",
+             run_timeout_s, "a wall-clock time > 0 s")
     out = Path(out)
     runs_dir = out / "runs"
     plan = load_sweep(sweep, quick=quick, records_dir=runs_dir if save_records else None,
@@ -390,6 +432,8 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
         docs: dict[int, dict] = {}
         todo, redone = [], []
         for spec in plan.runs:
+            spec = dataclasses.replace(spec, timeout_s=run_timeout_s if run_timeout_s is not None
+                                       else default_run_timeout_s(spec.scenario.scenario.duration_s))
             doc, why = run_file_state(runs_dir / run_name(spec.index), spec) if resume else (None, None)
             if doc is None:
                 todo.append(spec)

@@ -367,6 +367,7 @@ class RunSpec:
     scenario: Scenario
     records_path: str | None = None  # where to write its records (--save-records)
     rrd_path: str | None = None  # where to write its Rerun recording (--save-rrd)
+    timeout_s: float | None = None  # [s] its wall-clock budget (--run-timeout); None: none
 
 
 @dataclass(frozen=True)
