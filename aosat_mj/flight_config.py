@@ -49,7 +49,7 @@ class FlightSection:
     The onboard models (``controllers.ephemeris``): the orbit is propagated
     from a state vector the ground uploads at the epoch, the true one plus a
     Gaussian error of ``orbit_position_error_m`` and
-    ``orbit_velocity_error_m_s`` (1 sigma per ECI axis, drawn from the
+    ``orbit_velocity_error_m_s`` (1 sigma per ECI axis, within 3 sigma, drawn from the
     scenario's seed). The defaults, 1 km and 0.1 m/s, are of the quality of a
     fresh two-line element set (an assumption: AOSAT-1 carries no GPS
     receiver): the semi-major axis is then off by about 2 dv / n = 180 m and
@@ -93,9 +93,13 @@ class FlightSection:
         _positive("flight.max_dipole_am2", self.max_dipole_am2, "A m^2")
         _positive("flight.wheel_inertia_kgm2", self.wheel_inertia_kgm2, "kg m^2")
         _within("flight.wheel_max_speed_rpm", self.wheel_max_speed_rpm, 1e-300, 1e5, "rpm (as reaction_wheel)")
-        # An upload error of the size of the orbit is no longer an error of the state.
-        _within("flight.orbit_position_error_m", self.orbit_position_error_m, 0.0, 1e6, "m")
-        _within("flight.orbit_velocity_error_m_s", self.orbit_velocity_error_m_s, 0.0, 1e3, "m/s")
+        # Drawn within 3 sigma per axis (flight_software.uploaded_state), these keep every seed's
+        # uploaded orbit above the Earth and bound, down to the lowest allowed orbit (100 km):
+        # 3 sqrt(3) x 10 km is 52 km, and 52 m/s a few per cent of the speed to escape.
+        _within("flight.orbit_position_error_m", self.orbit_position_error_m, 0.0,
+                limits.MAX_UPLOAD_POSITION_ERROR_M, "m (1 sigma per axis, drawn within 3 sigma)")
+        _within("flight.orbit_velocity_error_m_s", self.orbit_velocity_error_m_s, 0.0,
+                limits.MAX_UPLOAD_VELOCITY_ERROR_M_S, "m/s (1 sigma per axis, drawn within 3 sigma)")
         _within("flight.field_degree", self.field_degree, 1, 13, "(IGRF-14 has degrees 1 to 13)")
         _require(self.coil_interference in COIL_INTERFERENCE, "flight.coil_interference",
                  self.coil_interference, " or ".join(map(repr, COIL_INTERFERENCE)))

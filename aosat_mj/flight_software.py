@@ -163,14 +163,15 @@ def uploaded_state(scenario: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
     The true state at the epoch plus a Gaussian error of
     ``flight.orbit_position_error_m`` and ``flight.orbit_velocity_error_m_s``
     per ECI axis, drawn from the scenario's seed (its own stream, so that no
-    sensor setting shifts it).
+    sensor setting shifts it) and kept within 3 sigma, so that every seed's state
+    is an orbit (``limits.MAX_UPLOAD_*``).
     """
     jd0 = julian_date_from_iso(scenario.orbit.epoch_utc)
     r, v = TwoBodyOrbit(orbit_elements(scenario)).state_eci(np.zeros(1))
     rng = np.random.default_rng(np.random.SeedSequence(scenario.scenario.seed, spawn_key=(UPLOAD_STREAM,)))
     f = scenario.flight
-    return (jd0, r[0] + f.orbit_position_error_m * rng.standard_normal(3),
-            v[0] + f.orbit_velocity_error_m_s * rng.standard_normal(3))
+    return (jd0, r[0] + f.orbit_position_error_m * np.clip(rng.standard_normal(3), -3.0, 3.0),
+            v[0] + f.orbit_velocity_error_m_s * np.clip(rng.standard_normal(3), -3.0, 3.0))
 
 
 def build_navigator(scenario: Scenario) -> Navigator:

@@ -281,3 +281,15 @@ def test_the_grain_size_rule_applies_only_where_grains_fly(state):
     if state == "stowed":  # a release would let the grains go: the rule applies again
         with pytest.raises(ConfigError, match="its particles would be up to"):
             load_scenario("spin-loose", data_events, duration_s=20.0)
+
+
+def test_the_largest_upload_errors_fly_for_every_seed():
+    """At their documented maxima the ground's upload errors give an orbit for every seed, down to
+    the lowest allowed orbit: nothing is refused in the name of a field nobody wrote."""
+    top = [f"flight.orbit_position_error_m={limits.MAX_UPLOAD_POSITION_ERROR_M}",
+           f"flight.orbit_velocity_error_m_s={limits.MAX_UPLOAD_VELOCITY_ERROR_M_S}",
+           "orbit.altitude_km=100.5", "flight.altitude_km=100.5"]
+    for seed in range(50):
+        load_scenario("nominal", top, duration_s=1.0, seed=seed)
+    with pytest.raises(ConfigError, match=r"flight.orbit_position_error_m = 1000000.0 is not allowed"):
+        load_scenario("nominal", ["flight.orbit_position_error_m=1e6"], duration_s=1.0)
