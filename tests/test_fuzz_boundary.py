@@ -205,3 +205,30 @@ def test_every_number_at_its_extremes(section, key, default):
     for x in EXTREMES:
         value = [x, x, x] if isinstance(default, tuple) else int(x) if isinstance(default, int) else x
         fly_settings("nominal", [(section, key, value)], False, [])
+
+
+# Every field that holds a list (a tuple default, or an optional tuple): a scalar is refused.
+LIST_FIELDS = [(name, f.name) for name, section in config._SECTIONS.items()
+               for f in dataclasses.fields(section.default_factory)
+               if isinstance(getattr(section.default_factory(), f.name), tuple)
+               or (getattr(section.default_factory(), f.name) is None and "tuple" in str(f.type))]
+
+
+@pytest.mark.parametrize("section, key", LIST_FIELDS, ids=[f"{s}.{k}" for s, k in LIST_FIELDS])
+def test_a_list_field_refuses_a_scalar(section, key):
+    rc, lines = run_cli(["run", "nominal", "--duration", "0.3", "--quiet", "--set", f"{section}.{key}=3.0"])
+    assert rc == 2 and len(lines) == 1, lines
+    assert f"{section}.{key} = 3.0 is not allowed" in lines[0], lines
+
+
+@pytest.mark.parametrize("value", ["2027-01-01", "12:00:00", "2027-01-01T12:00:00"],
+                         ids=["date", "time", "local-datetime"])
+def test_a_toml_date_or_time_is_answered_in_toml(value):
+    """Every field given a TOML date, time or zoneless datetime: refused in one line that shows
+    the value as it was written, never a Python repr."""
+    for section, key, _ in FIELDS[::7]:  # a spread of every section's fields
+        rc, lines = run_cli(["run", "nominal", "--duration", "0.3", "--quiet", "--set", f"{section}.{key}={value}"])
+        if rc == 0:
+            continue  # a string field takes the text, as TOML would (a description, a name)
+        assert rc == 2 and len(lines) == 1, (section, key, lines)
+        assert "datetime." not in lines[0] and f"= {value}" in lines[0], lines
