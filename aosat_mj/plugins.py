@@ -33,7 +33,6 @@ the user's code is; ``code_digest`` fingerprints that code for a batch's identit
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import hashlib
 import importlib
@@ -41,15 +40,14 @@ import importlib.util
 import inspect
 import math
 import re
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
+from aosat_mj.budget import wall_clock_alarm
 from aosat_mj.errors import ConfigError, RunOverBudget, one_line
 from controllers.base import ActuatorCommand, Navigation
 
@@ -211,7 +209,7 @@ class GuardedLaw:
     def _guarded(self, call: Callable):
         start = time.perf_counter()
         try:
-            with _wall_clock_alarm(self.budget_s):
+            with wall_clock_alarm(self.budget_s, _OverBudget):
                 result = call()
         except _OverBudget:
             raise LawError(f"{self.who} took longer than controller.law_budget_s = {self.budget_s:g} s "
@@ -249,36 +247,6 @@ def command_problem(cmd) -> str | None:
 class _OverBudget(BaseException):
     """Raised into a law that runs past its wall-clock budget (not an Exception: a law's
     ``except Exception`` must not swallow it)."""
-
-
-@contextlib.contextmanager
-def _wall_clock_alarm(budget_s: float):
-    """Interrupt the block after ``budget_s`` of wall-clock time, where a timer signal can
-    (the main thread of a Unix process); elsewhere the caller measures after the call.
-
-    A timer already running (a batch run's budget) is left to fire if it comes first, and
-    otherwise set going again, less the time the block took, when the block ends."""
-    if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    outer_s = signal.getitimer(signal.ITIMER_REAL)[0]
-    if 0.0 < outer_s <= budget_s:  # the outer budget ends first: its own handler stops the run
-        yield
-        return
-
-    def expire(signum, frame):
-        raise _OverBudget
-
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, budget_s)
-    start = time.monotonic()
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0.0)
-        signal.signal(signal.SIGALRM, previous)
-        if outer_s > 0.0:  # the outer budget goes on; past its end already, it fires at once
-            signal.setitimer(signal.ITIMER_REAL, max(outer_s - (time.monotonic() - start), 1e-6))
 
 
 def code_digest(scenario: Scenario) -> dict[str, str]:

@@ -181,6 +181,23 @@ class StagedFiles:
         self.discard()
 
 
+def remove_temporaries(folder: Path, patterns, older_than: float | None = None) -> int:
+    """Remove the temporaries (``StagedFiles``' ``.NAME.XXXX.part``) that interrupted writes left in
+    ``folder``, those matching the glob ``patterns`` (and written before ``older_than``, a
+    ``time.time()``, if given); how many. One gone already is skipped; any other OSError is raised.
+    """
+    n = 0
+    for pattern in patterns:
+        for stale in folder.glob(pattern):
+            try:
+                if older_than is None or stale.stat().st_mtime < older_than:
+                    stale.unlink()
+                    n += 1
+            except FileNotFoundError:
+                continue
+    return n
+
+
 def atomic_write(path: str | Path, write) -> None:
     """Call ``write(tmp)`` on a temporary name beside ``path``, then rename it into place.
 

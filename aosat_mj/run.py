@@ -13,7 +13,7 @@ temporary renamed into place, and a new ``manifest.json`` renamed in last:
   ``manifest.json``: it says that the folder is not one complete run. No
   folder ever holds a manifest over files of two runs. The temporaries a killed
   run left are removed by the next run into the folder, once its outputs are in
-  place (``remove_stale_temporaries``: those older than its start).
+  place (those older than its start).
 
 ``manifest.json`` is ``{"run_id", "scenario", "seed", "files": {path: sha256}}``:
 ``run_id`` is the sha256 of the resolved scenario (which holds the seed), a
@@ -27,6 +27,7 @@ manifest is in place. A write that fails raises ``recording.OutputError``
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -86,25 +87,11 @@ def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str |
     write_outputs(sim, result, out_dir, rrd, records_path=records_path, records_format=records_format,
                   recording_name=recording_name, full_rate=full_rate)
     if out_dir is not None:
-        remove_stale_temporaries(Path(out_dir), older_than=started)
+        # A killed run's temporaries; only those older than this run: a writer staging into
+        # the same folder now writes its own after it began. One that cannot go waits for the next run.
+        with contextlib.suppress(OSError):
+            recording.remove_temporaries(Path(out_dir), (".*.part",), older_than=started)
     return result.summary
-
-
-def remove_stale_temporaries(out: Path, older_than: float) -> int:
-    """Remove the temporaries (``.NAME.XXXX.part``) that a killed run left in ``out``; how many.
-
-    Only those written before ``older_than`` (a ``time.time()``, when this run began): a
-    writer staging into the same folder now writes its own after it.
-    """
-    n = 0
-    for stale in out.glob(".*.part"):
-        try:
-            if stale.is_file() and stale.stat().st_mtime < older_than:
-                stale.unlink()
-                n += 1
-        except OSError:  # gone already, or not ours to remove: the next run tries again
-            continue
-    return n
 
 
 def write_outputs(sim: Simulator, result: RunResult, out_dir=None, rrd=None, *, records_path=None,

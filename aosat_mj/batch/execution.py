@@ -54,15 +54,12 @@ State that cannot go stale or double up:
 from __future__ import annotations
 
 import concurrent.futures as cf
-import contextlib
 import dataclasses
 import datetime
 import errno
 import multiprocessing
 import os
-import signal
 import sys
-import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -73,36 +70,13 @@ from aosat_mj.batch.lifeline import die_with_parent
 from aosat_mj.batch.results import (STATUSES, flatten_summary, read_json_object, run_document, run_file_state,
                                     run_name, write_results)
 from aosat_mj.batch.sweep import RunSpec, Sweep, load_sweep
+from aosat_mj.budget import wall_clock_alarm
 from aosat_mj.errors import ConfigError, RunOverBudget, one_line
 from aosat_mj.plugins import code_digest
 from aosat_mj.errors import require as _require
 
 DASK_CONNECT_TIMEOUT_S = 10.0  # [s] to reach a --scheduler before giving up
 _SHOW_FAILED = 10  # failed runs whose error and command are printed; the rest are in the files
-
-
-@contextlib.contextmanager
-def wall_clock_budget(budget_s: float | None):
-    """Raise ``RunOverBudget`` into the block after ``budget_s`` of wall-clock time (None: no budget).
-
-    A timer signal does it, which only the main thread of a Unix process can take: a
-    pool's workers have it; a Dask worker's thread does not, and flies unbudgeted.
-    """
-    if budget_s is None or not hasattr(signal, "setitimer") \
-            or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def expire(signum, frame):
-        raise RunOverBudget
-
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, budget_s)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0.0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def default_run_timeout_s(duration_s: float) -> float:
@@ -117,7 +91,7 @@ def run_one(spec: RunSpec) -> dict:
     try:
         from aosat_mj.run import fly
 
-        with wall_clock_budget(spec.timeout_s):
+        with wall_clock_alarm(spec.timeout_s, RunOverBudget):
             summary = fly(spec.scenario, records_path=spec.records_path, rrd=spec.rrd_path,
                           recording_name=f"run {spec.index} seed {spec.seed}")
     except RunOverBudget:
@@ -325,12 +299,7 @@ def remove_temporaries(out: Path) -> int:
 
     Called only with the lock held: no other batch can be writing them.
     """
-    n = 0
-    for pattern in TEMPORARIES:
-        for stale in out.glob(pattern):
-            stale.unlink(missing_ok=True)
-            n += 1
-    return n
+    return recording.remove_temporaries(out, TEMPORARIES)
 
 
 def _check_out_dir(out: Path, sweep: Sweep, resume: bool) -> dict | None:
