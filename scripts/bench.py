@@ -243,7 +243,7 @@ def fixed_cost(particles: int = 100) -> dict:
     """
     import concurrent.futures as cf
 
-    from aosat_mj.batch.execution import mp_context
+    from aosat_mj.batch.executors import mp_context
 
     t = time.perf_counter()
     with cf.ProcessPoolExecutor(max_workers=1, mp_context=mp_context()) as pool:

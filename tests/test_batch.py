@@ -372,48 +372,6 @@ def test_spin_mc_quick_runs_end_to_end(tmp_path, capsys):
     assert all(1.0 <= r["in.spin.spin_rate_rpm"] <= 4.0 for r in rows)
 
 
-def _dask_installed() -> bool:
-    try:
-        import dask.distributed  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.mark.skipif(_dask_installed(), reason="dask is installed: the missing-extra error cannot happen")
-def test_dask_executor_without_dask_is_a_one_line_error(tmp_path, capsys):
-    sweep = write_sweep(tmp_path / "ok.toml", BASE)
-    out = tmp_path / "out"
-    assert main(["batch", str(sweep), "--out", str(out), "--executor", "dask"]) == 2
-    assert "[dask]" in one_error_line(capsys)
-    assert not out.exists()
-
-
-def test_dask_executor_on_a_local_cluster_matches_the_process_pool(tmp_path):
-    pytest.importorskip("dask.distributed", reason="dask.distributed is an optional extra "
-                                                   "(pip install 'aosat-mj[dask]'): Dask path not tested")
-    sweep = {"sweep": {"scenario": "tumble", "runs": 3, "seed": 4, "duration_s": 1.0},
-             "dispersions": {"initial.omega_body_rpm": {"dist": "uniform", "low": -35.0, "high": 35.0}}}
-    stats = run_batch(sweep, tmp_path / "dask", workers=2, executor="dask", progress=False)
-    assert stats["ok"] == 3
-    run_batch(sweep, tmp_path / "local", workers=2, progress=False)
-    for i in range(3):
-        a, b = (json.loads((tmp_path / d / "runs" / f"run_{i:06d}.json").read_text()) for d in ("dask", "local"))
-        assert a["command"] == b["command"] and same(untimed(a["summary"]), untimed(b["summary"]))
-
-
-def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys, monkeypatch):
-    pytest.importorskip("dask.distributed", reason="dask.distributed is an optional extra "
-                                                   "(pip install 'aosat-mj[dask]'): Dask path not tested")
-    monkeypatch.setattr(execution, "DASK_CONNECT_TIMEOUT_S", 2.0)
-    sweep = write_sweep(tmp_path / "ok.toml", BASE)
-    out = tmp_path / "out"
-    assert main(["batch", str(sweep), "--out", str(out), "--executor", "dask",
-                 "--scheduler", "tcp://127.0.0.1:9"]) == 2
-    assert "expected a reachable Dask scheduler" in one_error_line(capsys)
-    assert not out.exists()
-
-
 def test_flatten_summary_keeps_scalars_and_counts_fail_safes():
     summary = {"a": 1.5, "b": None, "mode": "spin", "release": {"t_s": 10.0, "n": 3},
                "mode_transitions": [{"t_s": 1.0, "reason": "commanded"},

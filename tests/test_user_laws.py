@@ -212,13 +212,19 @@ def test_a_batch_records_a_failing_law_and_goes_on_and_refuses_to_resume_on_othe
     assert "--resume refused: controller.detumble_factory's code changed" in line and "law.py sha256" in line
 
 
-def test_a_run_past_its_budget_is_stopped_and_the_batch_goes_on(in_tmp, capsys):
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_a_run_past_its_budget_is_stopped_and_the_batch_goes_on(in_tmp, capsys, executor):
     """A law that stalls a little at every call, within its own budget: the whole run runs past
-    --run-timeout, is stopped and recorded as failed, and the batch finishes."""
+    --run-timeout, is stopped and recorded as failed, and the batch finishes; on the process pool
+    (a timer signal in the worker) and on Dask (raised into the worker's thread)."""
+    if executor == "dask":
+        pytest.importorskip("dask.distributed", reason="dask.distributed is an optional extra "
+                            "(pip install 'aosat-mj[dask]'): Dask path not tested")
     _law(in_tmp, "time.sleep(0.05)")  # 0.05 s a call from t = 2 s: the 4 s run takes about 1 s more
     (in_tmp / "sweep.toml").write_text(SWEEP)
     out = in_tmp / "batch"
-    assert main(["batch", "sweep.toml", "--out", str(out), "--workers", "1", "--quiet", "--run-timeout", "0.5"]) == 0
+    assert main(["batch", "sweep.toml", "--out", str(out), "--workers", "1", "--quiet", "--run-timeout", "0.5",
+                 "--executor", executor]) == 0
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert [r["status"] for r in rows] == ["failed", "failed"]
     assert all("took longer than --run-timeout = 0.5 s" in r["error"] for r in rows)

@@ -8,6 +8,8 @@ stored with its result, so any run can be reproduced alone, bit for bit.
   into runs (``load_sweep``, ``RunSpec``, the seeds);
 - ``aosat_mj.batch.execution``: flying the runs on a process pool or a Dask
   cluster, failures and resume (``run_batch``, the worker ``run_one``);
+- ``aosat_mj.batch.executors``: the process pool and the Dask client, with the
+  scheduler watched for a silent or lost connection;
 - ``aosat_mj.batch.results``: what a batch folder holds, the run documents
   (with their checksums) and ``results.parquet``, read the same way by
   ``aosat-mj report``;

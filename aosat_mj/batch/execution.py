@@ -14,12 +14,7 @@ failed run is data. From Python: ``run_batch(sweep, out, workers=...)``,
 under ``if __name__ == "__main__":`` as any multiprocessing code (the
 workers import the main module).
 
-Through the ``concurrent.futures.Executor`` interface: a process pool by
-default (``forkserver`` start, with the simulator preloaded in the server,
-so a worker starts without re-importing MuJoCo and no worker is forked from
-a parent holding threads), or ``dask.distributed`` (the ``[dask]`` extra):
-``Client(ADDRESS).get_executor()`` for a cluster, a ``LocalCluster`` of
-``--workers`` single-threaded processes without ``--scheduler``. A run that
+On a process pool or a Dask cluster (``aosat_mj.batch.executors``). A run that
 raises is recorded as ``"failed"``, one that stops with an ``error`` in its summary
 (unstable, a particle out of the chamber) as ``"diverged"``, and the batch
 goes on. A worker process that dies (a crash, an OOM kill) breaks a local
@@ -57,7 +52,6 @@ import concurrent.futures as cf
 import dataclasses
 import datetime
 import errno
-import multiprocessing
 import os
 import sys
 import time
@@ -66,16 +60,15 @@ from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 from aosat_mj import __version__, limits, recording
-from aosat_mj.batch.lifeline import die_with_parent
+from aosat_mj.batch.executors import Executors
 from aosat_mj.batch.results import (STATUSES, flatten_summary, read_json_object, run_document, run_file_state,
                                     run_name, write_results)
 from aosat_mj.batch.sweep import RunSpec, Sweep, load_sweep
 from aosat_mj.budget import wall_clock_alarm
 from aosat_mj.errors import ConfigError, RunOverBudget, one_line
-from aosat_mj.plugins import code_digest
 from aosat_mj.errors import require as _require
+from aosat_mj.plugins import code_digest
 
-DASK_CONNECT_TIMEOUT_S = 10.0  # [s] to reach a --scheduler before giving up
 _SHOW_FAILED = 10  # failed runs whose error and command are printed; the rest are in the files
 
 
@@ -110,93 +103,7 @@ def run_one(spec: RunSpec) -> dict:
                         flatten_summary(summary))
 
 
-# --------------------------------------------------------------------------
-# Executors
-# --------------------------------------------------------------------------
-
-
-def mp_context():
-    """The multiprocessing context of the local pool: forkserver with the simulator preloaded."""
-    methods = multiprocessing.get_all_start_methods()
-    if "forkserver" in methods:
-        ctx = multiprocessing.get_context("forkserver")
-        # Workers fork from a server that has MuJoCo and the simulator imported, and
-        # that dies with the batch (aosat_mj.batch.lifeline).
-        ctx.set_forkserver_preload(["aosat_mj.batch.lifeline", "aosat_mj.run", "aosat_mj.batch.execution",
-                                    "scipy.spatial.transform"])
-        return ctx
-    return multiprocessing.get_context("spawn")
-
-
-class _Executors:
-    """Makes (and remakes, after a worker died) the executor; knows how many runs to keep queued."""
-
-    def __init__(self, kind: str, workers: int, scheduler: str | None):
-        self.kind, self.workers, self.scheduler = kind, workers, scheduler
-        self.client = self.cluster = None
-        if kind == "dask":
-            self._connect()
-
-    def _connect(self) -> None:
-        try:
-            from dask.distributed import Client, LocalCluster
-        except ImportError:
-            raise ConfigError("--executor dask needs dask.distributed, an optional extra: "
-                              "pip install 'aosat-mj[dask]'") from None
-        if self.scheduler:
-            try:
-                self.client = Client(self.scheduler, timeout=DASK_CONNECT_TIMEOUT_S)
-            except Exception as exc:  # OSError/TimeoutError unreachable, ValueError malformed
-                raise ConfigError(f"--scheduler = {self.scheduler!r} is not allowed: expected a reachable "
-                                  f"Dask scheduler ({one_line(exc)})") from None
-        else:
-            import logging
-
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR)
-            self.client = Client(self.cluster)
-
-    @property
-    def n_workers(self) -> int:
-        """Runs that can fly at once: the pool's processes, or the Dask cluster's threads."""
-        if self.client is not None:
-            return max(1, sum(self.client.nthreads().values()))
-        return self.workers
-
-    @property
-    def window(self) -> int:
-        """Runs kept submitted at once: enough that no worker waits, few enough to isolate a crash."""
-        return 2 * self.n_workers
-
-    def make(self) -> cf.Executor:
-        if self.client is not None:
-            return self.client.get_executor(pure=False)  # every run a task of its own, unhashed
-        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp_context(),
-                                      initializer=die_with_parent)
-
-    @staticmethod
-    def abort(executor: cf.Executor) -> None:
-        """Stop a process pool's workers now, whatever they are flying."""
-        if isinstance(executor, cf.ProcessPoolExecutor):
-            # Python 3.14 has terminate_workers(); before it, the pool's own process table.
-            terminate = getattr(executor, "terminate_workers", None)
-            if terminate is not None:
-                terminate()
-            else:
-                for process in list(getattr(executor, "_processes", {}).values()):
-                    process.terminate()
-
-    def close(self, executor: cf.Executor | None) -> None:
-        if executor is not None and self.client is None:
-            executor.shutdown(wait=True, cancel_futures=True)
-        if self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
-        self.client = self.cluster = None
-
-
-def _execute(todo: Sequence[RunSpec], executors: _Executors, on_done: Callable[[dict], None],
+def _execute(todo: Sequence[RunSpec], executors: Executors, on_done: Callable[[dict], None],
              runner: Callable[[RunSpec], dict] = run_one) -> None:
     """Run ``todo`` through the executor, calling ``on_done`` with each run's document.
 
@@ -214,12 +121,12 @@ def _execute(todo: Sequence[RunSpec], executors: _Executors, on_done: Callable[[
         while queue or suspects or in_flight:
             if alone is None and suspects:
                 alone = suspects.popleft()
-                in_flight[executor.submit(runner, alone)] = alone
+                in_flight[executors.submit(executor, runner, alone)] = alone
             window = executors.window  # once a round: a Dask cluster may grow or shrink
             while alone is None and queue and len(in_flight) < window:
                 spec = queue.popleft()
-                in_flight[executor.submit(runner, spec)] = spec
-            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+                in_flight[executors.submit(executor, runner, spec)] = spec
+            done = executors.wait(in_flight)
             broken = False
             for future in done:
                 spec = in_flight.pop(future)
@@ -233,6 +140,9 @@ def _execute(todo: Sequence[RunSpec], executors: _Executors, on_done: Callable[[
                     else:
                         suspects.append(spec)
                     continue
+                except cf.CancelledError as exc:  # not by this batch: a Dask scheduler that went away
+                    executors.cancelled()
+                    doc = run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"), 0.0, {})
                 except Exception as exc:  # the executor's, not the run's: e.g. dask's KilledWorker
                     doc = run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"), 0.0, {})
                 on_done(doc)
@@ -381,7 +291,7 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
     plan = load_sweep(sweep, quick=quick, records_dir=runs_dir if save_records else None,
                       rrd_dir=runs_dir if save_rrd else None, overrides=overrides)
     meta = _check_out_dir(out, plan, resume)
-    executors = _Executors(executor, workers, scheduler)  # dask connects here, before any write
+    executors = Executors(executor, workers, scheduler)  # dask connects here, before any write
     lock = None
     try:
         recording.check_output_dir(out)
@@ -425,7 +335,7 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
     return stats
 
 
-def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict], executors: _Executors,
+def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict], executors: Executors,
               runner, progress: bool, log, redone: Sequence[str] = ()) -> dict:
     from tqdm import tqdm
 

@@ -8,7 +8,7 @@ flying runs nobody would collect. So:
 - on Linux, ``prctl(PR_SET_PDEATHSIG, SIGKILL)``: the kernel kills a process
   when the thread that forked it exits. It is set in the forkserver (whose
   parent is the batch) when the server imports this module as its preload
-  (``execution.mp_context``), and in every worker (whose parent is the server,
+  (``executors.mp_context``), and in every worker (whose parent is the server,
   or the batch with the spawn start method) by the pool's initializer,
   ``die_with_parent``. The batch dies, then the server, then the workers; the
   resource tracker sees its pipe close and exits by itself.
