@@ -241,6 +241,51 @@ def test_a_write_fault_in_one_member_leaves_the_others_finishing(tmp_path, monke
     assert (stats["n_skipped"], stats["n_done"], stats["ok"]) == (2, 3, 5)
 
 
+def _rrd_on_a_full_disk(spec):
+    """Every run but run 0 meets Rerun's file writer stopping on a full disk, as it does
+    (a bare RuntimeError), in this worker."""
+    if spec.index == 0:
+        return run_one(spec)
+    import types
+
+    import rerun as rr
+
+    from aosat_mj import rerun_writer
+
+    def stopped(self, *args, **kwargs):
+        raise RuntimeError("File-writer thread shut down prematurely")
+
+    real_flush, real_statvfs = rr.RecordingStream.flush, rerun_writer.os.statvfs
+    rr.RecordingStream.flush = stopped
+    rerun_writer.os.statvfs = lambda path: types.SimpleNamespace(f_bavail=0, f_frsize=1)
+    try:
+        return run_one(spec)
+    finally:
+        rr.RecordingStream.flush, rerun_writer.os.statvfs = real_flush, real_statvfs
+
+
+def test_save_rrd_on_a_full_disk_is_retried_by_resume(tmp_path):
+    """--save-rrd onto a full disk: the runs that could not write their recording are failed
+    with the path and ENOSPC, not a bare RuntimeError, and once there is room --resume flies
+    exactly them, to the table and recordings of a clean batch."""
+    sweep = {"sweep": {"scenario": "tumble", "runs": 4, "seed": 5, "duration_s": 0.5}}
+    out, clean = tmp_path / "out", tmp_path / "clean"
+    stats = run_batch(sweep, out, workers=1, progress=False, save_rrd=True, runner=_rrd_on_a_full_disk,
+                      log=lambda line: None)
+    assert (stats["ok"], stats["failed"]) == (1, 3)
+    rows = {r["index"]: r for r in pq.read_table(out / "results.parquet").to_pylist()}
+    for i in (1, 2, 3):
+        assert rows[i]["error"] == (f"cannot write {out / 'runs' / f'run_{i:06d}.rrd'}: "
+                                    f"[Errno {errno.ENOSPC}] No space left on device")
+    assert sorted(p.name for p in (out / "runs").glob("*.rrd")) == ["run_000000.rrd"]
+    assert not list(out.rglob("*.part"))
+    stats = run_batch(sweep, out, workers=1, progress=False, save_rrd=True, resume=True, log=lambda line: None)
+    assert (stats["n_skipped"], stats["n_done"], stats["ok"]) == (1, 3, 4)
+    run_batch(sweep, clean, workers=1, progress=False, save_rrd=True)
+    assert sorted(p.name for p in (out / "runs").glob("*.rrd")) == [f"run_{i:06d}.rrd" for i in range(4)]
+    assert untimed_rows(out) == untimed_rows(clean)
+
+
 def test_a_results_table_that_cannot_be_written_is_exit_4_with_the_runs_kept(tmp_path, monkeypatch, capsys):
     sweep = tmp_path / "s.toml"
     sweep.write_text('[sweep]\nscenario = "tumble"\nruns = 2\nseed = 2\nduration_s = 0.5\n')
