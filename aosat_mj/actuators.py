@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aosat_mj.constants import RAD_S_PER_RPM, WHEEL_MAX_SPEED_RPM, WHEEL_MAX_TORQUE_NM
-from aosat_mj.errors import ConfigError
+from aosat_mj.keys import check_fields
 from controllers.coil_command import _floats3, magnetorquer_dipole_from_torque, saturate_dipole
 
 # ---------------------------------------------------------------- magnetorquers
@@ -75,23 +75,7 @@ class ReactionWheelParams:
     viscous_friction_nm_per_rad_s: float = 0.0  # [N m / (rad/s)] off by default
 
     def __post_init__(self):
-        # Written as "not (x > 0)" so that NaN fails too.
-        checks = (
-            ("max_torque_nm", self.max_torque_nm, self.max_torque_nm > 0,
-             "a torque > 0 N m (finite)"),
-            # At most 1e5 rpm: flywheel energy stores, the fastest rotors flown, spin at 60,000.
-            ("max_speed_rpm", self.max_speed_rpm, 0 < self.max_speed_rpm <= 1e5,
-             "a speed in (0, 1e5] rpm"),
-            ("coulomb_friction_nm", self.coulomb_friction_nm, self.coulomb_friction_nm >= 0,
-             "a torque >= 0 N m (finite)"),
-            ("viscous_friction_nm_per_rad_s", self.viscous_friction_nm_per_rad_s,
-             self.viscous_friction_nm_per_rad_s >= 0,
-             "a coefficient >= 0 N m/(rad/s) (finite)"),
-        )
-        for name, value, ok, allowed in checks:
-            if not (ok and math.isfinite(value)):
-                raise ConfigError(
-                    f"reaction_wheel.{name} = {value!r} is not allowed: expected {allowed}")
+        check_fields("reaction_wheel", self)
 
     @property
     def max_speed_rad_s(self) -> float:

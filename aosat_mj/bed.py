@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aosat_mj import limits
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
+from aosat_mj.keys import check_fields, check_section
+from aosat_mj.limits import MAX_PARTICLES
 from controllers import elementwise
 
 # Particles are placed on a cubic lattice whose cell exceeds the largest
@@ -25,8 +26,6 @@ LATTICE_CLEARANCE = 0.02
 # particles contype = conaffinity = 2, everything else 0.
 PARTICLE_CONTACT_BITS = 2
 
-# Largest loose bed: 3000 particles already run below real time (docs/performance.md).
-MAX_PARTICLES = 10000
 
 
 def is_chamber_wall(contype: int, conaffinity: int) -> bool:
@@ -37,9 +36,7 @@ def is_chamber_wall(contype: int, conaffinity: int) -> bool:
 
 def check_regolith_mass(mass_kg: float) -> None:
     """Raise ConfigError naming ``regolith.mass_kg`` unless it is a mass the chamber can hold [kg]."""
-    _require(limits.MIN_REGOLITH_MASS_KG <= mass_kg <= limits.MAX_REGOLITH_MASS_KG, "regolith.mass_kg", mass_kg,
-             f"a mass in [{limits.MIN_REGOLITH_MASS_KG:g}, {limits.MAX_REGOLITH_MASS_KG:g}] kg (a microgram to the "
-             "chamber full of solid iron-nickel)")
+    check_section("regolith", {"mass_kg": mass_kg})
 
 
 @dataclass(frozen=True)
@@ -113,33 +110,8 @@ class LooseRegolith:
     mass_kg: float = 0.25  # [kg] Table 2
 
     def __post_init__(self) -> None:
-        _require(isinstance(self.count, int) and 1 <= self.count <= MAX_PARTICLES, "regolith.count",
-                 self.count, f"an integer in [1, {MAX_PARTICLES}] (beyond it a run costs hours, docs/performance.md)")
-        _require(self.radius_m is None or 1e-6 <= self.radius_m <= 0.1, "regolith.radius_m", self.radius_m,
-                 "a radius in [1e-6, 0.1] m (dust to the chamber's 90 mm width), or none to derive it "
-                 "from the grain density")
-        _require(0 <= self.radius_spread < 1, "regolith.radius_spread", self.radius_spread,
-                 "a fraction in [0, 1)")
-        _require(0 < self.grain_density_kg_m3 <= limits.MAX_GRAIN_DENSITY_KG_M3, "regolith.grain_density_kg_m3",
-                 self.grain_density_kg_m3,
-                 f"a density in (0, {limits.MAX_GRAIN_DENSITY_KG_M3:g}] kg/m^3 (osmium, the densest solid)")
-        _require(0 <= self.friction <= limits.MAX_FRICTION, "regolith.friction", self.friction,
-                 f"a coefficient in [0, {limits.MAX_FRICTION:g}] (dry rock on rock: 0.3-0.9)")
-        _require(0 < self.solref_timeconst_s <= 1, "regolith.solref_timeconst_s",
-                 self.solref_timeconst_s, "a time constant in (0, 1] s")
-        _require(0 < self.solref_dampratio <= 100, "regolith.solref_dampratio", self.solref_dampratio,
-                 "a damping ratio in (0, 100]")
-        _require(self.restitution is None or 0 < self.restitution < 1, "regolith.restitution",
-                 self.restitution, "a coefficient in (0, 1)")
-        for name in ("rolling_friction", "torsional_friction"):
-            value = getattr(self, name)
-            _require(0 <= value <= limits.MAX_ROLLING_FRICTION, f"regolith.{name}", value,
-                     f"a coefficient of the grain radius in [0, {limits.MAX_ROLLING_FRICTION:g}] "
-                     "(0: a smooth sphere; 0.1-0.5: angular grains)")
-        _require(0 <= self.wall_friction <= limits.MAX_FRICTION, "regolith.wall_friction", self.wall_friction,
-                 f"a coefficient in [0, {limits.MAX_FRICTION:g}] (0: the grain's own governs)")
-        _require(self.fill in ("top", "random"), "regolith.fill", self.fill, '"top" or "random"')
-        check_regolith_mass(self.mass_kg)
+        _require(isinstance(self.count, int), "regolith.count", self.count, f"an integer in [1, {MAX_PARTICLES}]")
+        check_fields("regolith", self)  # the seed is not a key: the scenario's
 
     @property
     def condim(self) -> int:

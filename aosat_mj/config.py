@@ -40,11 +40,12 @@ import numpy as np
 
 from aosat_mj import constants, limits
 from aosat_mj.actuators import ReactionWheelParams
-from aosat_mj.bed import LooseRegolith, check_regolith_mass
+from aosat_mj.bed import LooseRegolith
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.flight_config import ControllerSection, FlightSection
 from aosat_mj.geomagnetic import FieldParams
+from aosat_mj.keys import changed_first, check_fields
 from aosat_mj.resources import scenarios_dir
 from aosat_mj.sensors import GyroParams, MagnetometerParams, StarTrackerParams, SunSensorParams
 from controllers.estimation import EstimatorParams
@@ -53,21 +54,6 @@ from controllers.laws import (
     SpinGains,
 )
 from controllers.mode_manager import MODES, ModeManager, ModeManagerParams
-
-
-def _positive(name: str, value: float, unit: str) -> None:
-    _require(value > 0 and math.isfinite(value), name, value, f"a value > 0 {unit}")
-
-
-def _within(name: str, value: float, low: float, high: float, unit: str) -> None:
-    _require(low <= value <= high, name, value, f"a value in [{low:g}, {high:g}] {unit}".rstrip())
-
-
-def _angles(name: str, values, limit: float = limits.MAX_ANGLE_DEG) -> None:
-    _require(all(abs(x) <= limit for x in values), name, list(values) if len(values) > 1 else values[0],
-             f"angles in [-{limit:g}, {limit:g}] deg")
-
-
 
 
 @dataclass(frozen=True)
@@ -81,11 +67,8 @@ class ScenarioSection:
     stop_on_mode: str = ""  # end the run once the mode becomes this one ("" never)
 
     def __post_init__(self):
-        _positive("scenario.duration_s", self.duration_s, "s")
-        _require(isinstance(self.seed, int) and 0 <= self.seed <= limits.SEED_MAX, "scenario.seed",
-                 self.seed, "an integer in [0, 2^63 - 1]")
-        _require(self.stop_on_mode in ("", *MODES), "scenario.stop_on_mode", self.stop_on_mode,
-                 '"" or ' + " or ".join(map(repr, MODES)))
+        _require(isinstance(self.seed, int), "scenario.seed", self.seed, "an integer in [0, 2^63 - 1]")
+        check_fields("scenario", self)
 
 
 @dataclass(frozen=True)
@@ -101,20 +84,18 @@ class OrbitSection:
     epoch_utc: str = "2027-01-01T12:00:00Z"
 
     def __post_init__(self):
-        _require(limits.MIN_PERIGEE_ALTITUDE_KM < self.altitude_km <= limits.MAX_ALTITUDE_KM,
-                 "orbit.altitude_km", self.altitude_km,
-                 f"an altitude in (100, {limits.MAX_ALTITUDE_KM:g}] km (the Earth's Hill sphere)")
-        _require(0 <= self.eccentricity < 1, "orbit.eccentricity", self.eccentricity,
-                 "a value in [0, 1)")
-        # The perigee above the atmosphere: (R + h) (1 - e) - R > 100 km.
+        check_fields("orbit", self)
+        # The perigee above the atmosphere: (R + h) (1 - e) - R > 100 km. A circular orbit's
+        # perigee is its altitude, checked above (and not in the name of the eccentricity).
         a_km = constants.R_EARTH_EQ_M / 1e3 + self.altitude_km
         e_max = 1 - (constants.R_EARTH_EQ_M / 1e3 + limits.MIN_PERIGEE_ALTITUDE_KM) / a_km
-        _require(self.eccentricity < e_max, "orbit.eccentricity", self.eccentricity,
-                 f"a value < {e_max:.6g}, so that with orbit.altitude_km = {self.altitude_km:g} the perigee "
-                 "is above 100 km")
-        _within("orbit.inclination_deg", self.inclination_deg, 0.0, 180.0, "deg")
-        for name in ("raan_deg", "arg_perigee_deg", "arg_latitude_deg"):
-            _angles(f"orbit.{name}", (getattr(self, name),))
+        if not (self.eccentricity == 0.0 or self.eccentricity < e_max):
+            if changed_first(self, ("eccentricity", "altitude_km"))[0] == "altitude_km":
+                _require(False, "orbit.altitude_km", self.altitude_km,
+                         f"an altitude that puts the perigee above 100 km at orbit.eccentricity = {self.eccentricity:g}")
+            _require(False, "orbit.eccentricity", self.eccentricity,
+                     f"a value < {e_max:.6g}, so that with orbit.altitude_km = {self.altitude_km:g} the perigee "
+                     "is above 100 km")
         limits.epoch_year(self.epoch_utc)
 
 
@@ -141,22 +122,9 @@ class PhysicsSection:
     max_rotation_per_step_rad: float = 0.5
 
     def __post_init__(self):
-        _positive("physics.timestep_s", self.timestep_s, "s")
-        # Safety limits have a ceiling: past it the run they guard is no longer physics.
-        _require(0.0 < self.max_momentum_drift <= limits.MAX_MOMENTUM_DRIFT_CEILING, "physics.max_momentum_drift",
-                 self.max_momentum_drift, f"a fraction in (0, {limits.MAX_MOMENTUM_DRIFT_CEILING:g}]: a run whose "
-                 "angular momentum drifts further from what the torques explain is not physics")
-        _require(0.0 < self.max_rotation_per_step_rad <= limits.MAX_ROTATION_PER_STEP_CEILING_RAD,
-                 "physics.max_rotation_per_step_rad", self.max_rotation_per_step_rad,
-                 f"a rotation in (0, {limits.MAX_ROTATION_PER_STEP_CEILING_RAD:g}] rad: past a radian a step, "
-                 "the integrator's error is of the order of the motion")
-        _positive("physics.control_period_s", self.control_period_s, "s")
+        check_fields("physics", self)
         limits.steps_per_period("physics.control_period_s", self.control_period_s, "physics.timestep_s",
                                 self.timestep_s, PhysicsSection.timestep_s)
-        _within("physics.adaptive_reference_rate_rad_s", self.adaptive_reference_rate_rad_s,
-                *limits.ADAPTIVE_RATE_RANGE_RAD_S, "rad/s")
-        _require(self.integrator in ("RK4", "implicitfast", "Euler", "implicit"),
-                 "physics.integrator", self.integrator, '"RK4", "implicitfast", "Euler" or "implicit"')
 
     @property
     def steps_per_control(self) -> int:
@@ -187,16 +155,7 @@ class ContactsSection:
     tolerance: float = 1e-8
 
     def __post_init__(self):
-        _positive("contacts.timestep_s", self.timestep_s, "s")
-        _require(self.integrator in ("RK4", "implicitfast", "Euler", "implicit"), "contacts.integrator",
-                 self.integrator, '"implicitfast", "RK4", "Euler" or "implicit"')
-        _require(self.solver in ("Newton", "CG", "PGS"), "contacts.solver", self.solver,
-                 '"CG", "Newton" or "PGS"')
-        _require(self.cone in ("elliptic", "pyramidal"), "contacts.cone", self.cone,
-                 '"elliptic" or "pyramidal"')
-        _require(1 <= self.iterations <= limits.MAX_SOLVER_ITERATIONS, "contacts.iterations", self.iterations,
-                 f"an integer in [1, {limits.MAX_SOLVER_ITERATIONS}]")
-        _require(0 < self.tolerance <= 1, "contacts.tolerance", self.tolerance, "a relative residual in (0, 1]")
+        check_fields("contacts", self)
 
 
 @dataclass(frozen=True)
@@ -210,13 +169,7 @@ class InitialSection:
     mode: str = "off"
 
     def __post_init__(self):
-        _require(self.rate_frame in ("inertial", "orbit"), "initial.rate_frame", self.rate_frame,
-                 '"inertial" or "orbit"')
-        _require(self.mode in MODES, "initial.mode", self.mode, " or ".join(map(repr, MODES)))
-        cap = limits.MAX_BODY_RATE_RPM
-        _require(all(abs(w) <= cap for w in self.omega_body_rpm), "initial.omega_body_rpm",
-                 list(self.omega_body_rpm), f"rates in [-{cap:g}, {cap:g}] rpm per axis")
-        _angles("initial.euler321_bo_deg", self.euler321_bo_deg)
+        check_fields("initial", self)
 
 
 @dataclass(frozen=True)
@@ -246,11 +199,8 @@ class RegolithSection:
     fill: str = LooseRegolith.fill
 
     def __post_init__(self):
-        _require(self.state in ("stowed", "lumped", "loose"), "regolith.state", self.state,
-                 '"stowed", "lumped" or "loose"')
+        check_fields("regolith", self)
         from aosat_mj.model import _chamber_of
-
-        check_regolith_mass(self.mass_kg)
 
         p = [float(v) for v in self.position_body_m]
         _require(bool(_chamber_of(None).contains(np.array([p]))[0]), "regolith.position_body_m", p,
@@ -274,7 +224,7 @@ class MagnetorquerSection:
     max_dipole_am2: float = constants.MAX_DIPOLE_AM2  # [A m^2] per axis, typical 3U (the paper gives none)
 
     def __post_init__(self):
-        _positive("magnetorquer.max_dipole_am2", self.max_dipole_am2, "A m^2")
+        check_fields("magnetorquer", self)
 
 
 @dataclass(frozen=True)
@@ -290,16 +240,10 @@ class DisturbancesSection:
     residual_dipole_am2: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [A m^2] body axes
 
     def __post_init__(self):
-        # Free-molecular flow: 2.2 diffuse, at most 4 for a plate that reflects straight back.
-        _within("disturbances.drag_cd", self.drag_cd, 0.0, 10.0, "(free-molecular flow: 2-4)")
-        # A CubeSat's residual dipole is 1e-3 to 0.1 A m^2; 10 is fifty times its own coils.
-        _require(all(abs(m) <= 10.0 for m in self.residual_dipole_am2), "disturbances.residual_dipole_am2",
-                 list(self.residual_dipole_am2), "dipoles in [-10, 10] A m^2 per axis")
-        for name in ("srp_specular", "srp_diffuse"):
-            v = getattr(self, name)
-            _require(0 <= v <= 1, f"disturbances.{name}", v, "a coefficient in [0, 1]")
-        _require(self.srp_specular + self.srp_diffuse <= 1, "disturbances.srp_specular",
-                 self.srp_specular, "specular + diffuse <= 1")
+        check_fields("disturbances", self)
+        named, other = changed_first(self, ("srp_specular", "srp_diffuse"))
+        _require(self.srp_specular + self.srp_diffuse <= 1, f"disturbances.{named}", getattr(self, named),
+                 f"specular + diffuse <= 1 (disturbances.{other} = {getattr(self, other)!r})")
 
 
 @dataclass(frozen=True)
@@ -313,10 +257,7 @@ class RecordingSection:
     output_period_s: float = 1.0
 
     def __post_init__(self):
-        _require(1 <= self.decimation <= limits.MAX_DECIMATION, "recording.decimation", self.decimation,
-                 "an integer in [1, 2^31]")
-        _within("recording.output_period_s", self.output_period_s, 0.0, limits.MAX_OUTPUT_PERIOD_S,
-                "s (0: every recorded step)")
+        check_fields("recording", self)
 
 
 @dataclass(frozen=True)

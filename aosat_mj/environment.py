@@ -18,7 +18,6 @@ Main source: Vallado, *Fundamentals of Astrodynamics and Applications*,
 
 from __future__ import annotations
 
-import datetime
 import math
 
 import numpy as np
@@ -33,45 +32,12 @@ from aosat_mj.geomagnetic import (  # noqa: F401
     IGRF14_G10_G11_H11_NT, IGRF14_SV_G10_G11_H11_NT_YR, GeomagneticField, _dipole_vector_t,
     dipole_b0_t, dipole_moment_unit_ecef, magnetic_field_ecef_t,
 )
+from aosat_mj.timescales import decimal_year_from_jd, julian_date, julian_date_from_iso  # noqa: F401
 from controllers import elementwise
 
 _TWO_PI = 2.0 * math.pi
 
 # ---------------------------------------------------------------- time
-
-
-def julian_date(year, month, day, hour=0, minute=0, second=0.0):
-    """Julian date [day] of a Gregorian calendar date and time.
-
-    Vallado Algorithm 14, valid for 1900 to 2100. The time scale of the
-    result is that of the input (here UTC, used as UT1). A double holds a
-    JD to about 40 microseconds.
-    """
-    return (367 * year - (7 * (year + (month + 9) // 12)) // 4 + (275 * month) // 9
-            + day + 1721013.5 + ((second / 60.0 + minute) / 60.0 + hour) / 24.0)
-
-
-def julian_date_from_iso(text: str) -> float:
-    """Julian date [day] of an ISO 8601 time with its zone, e.g. "2027-01-01T12:00:00Z".
-
-    The time is converted to UTC (used as UT1). A time without a zone is
-    refused rather than guessed.
-    """
-    moment = datetime.datetime.fromisoformat(text)
-    if moment.tzinfo is None:
-        raise ValueError(f"time {text!r} has no zone: write it as UTC, e.g. '{text}Z'")
-    t = moment.astimezone(datetime.timezone.utc)
-    return julian_date(t.year, t.month, t.day, t.hour, t.minute,
-                       t.second + 1e-6 * t.microsecond)
-
-
-def decimal_year_from_jd(jd):
-    """Decimal year of a Julian date: 2000.0 + Julian years since J2000.0.
-
-    Good to a day, which is all the field's secular variation needs
-    (12.6 nT/yr moves by 0.03 nT in a day).
-    """
-    return (2000.0 + (np.asarray(jd, dtype=float) - JD_J2000) / 365.25)[()]
 
 
 def gmst_rad(jd_ut1):

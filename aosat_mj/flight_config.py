@@ -11,24 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from aosat_mj import constants, limits
+from aosat_mj import constants
 from aosat_mj.errors import require as _require
+from aosat_mj.keys import check_fields
 from aosat_mj.plugins import USER_LAW_MODES, check_factory_text
 from controllers.laws import DETUMBLE_LAWS, NOMINAL_LAWS
 
 
-def _positive(name: str, value: float, unit: str) -> None:
-    _require(value > 0 and math.isfinite(value), name, value, f"a value > 0 {unit}")
-
-
-def _within(name: str, value: float, low: float, high: float, unit: str) -> None:
-    _require(low <= value <= high, name, value, f"a value in [{low:g}, {high:g}] {unit}".rstrip())
-
-
-#: How the flight software copes with the coils' field in the magnetometer.
-COIL_INTERFERENCE = ("compensate", "duty_cycle", "none")
-#: What can fly (``controller.type``).
-CONTROLLER_TYPES = ("acs", "off", "constant", "python")
 
 
 @dataclass(frozen=True)
@@ -80,31 +69,12 @@ class FlightSection:
     duty_cycle_steps: int = 10  # control periods per duty cycle, the first with the coils off
 
     def __post_init__(self):
-        _require(limits.MIN_PERIGEE_ALTITUDE_KM < self.altitude_km <= limits.MAX_ALTITUDE_KM, "flight.altitude_km",
-                 self.altitude_km, f"an altitude in (100, {limits.MAX_ALTITUDE_KM:g}] km")
+        check_fields("flight", self)
         # The B-dot gain takes the inclination plus the dipole's tilt, at most 180 deg.
         tilt_deg = math.degrees(constants.GEOMAGNETIC_DIPOLE_TILT_2025_RAD)
         _require(0 <= self.inclination_deg <= 180 - tilt_deg, "flight.inclination_deg",
                  self.inclination_deg, f"an inclination in [0, {180 - tilt_deg:.2f}] deg (with the "
                  f"geomagnetic dipole's {tilt_deg:.2f} deg tilt, at most 180 deg)")
-        _positive("flight.j_min_kgm2", self.j_min_kgm2, "kg m^2")
-        _positive("flight.j_xx_kgm2", self.j_xx_kgm2, "kg m^2")
-        _positive("flight.j_yy_kgm2", self.j_yy_kgm2, "kg m^2")
-        _positive("flight.max_dipole_am2", self.max_dipole_am2, "A m^2")
-        _positive("flight.wheel_inertia_kgm2", self.wheel_inertia_kgm2, "kg m^2")
-        _within("flight.wheel_max_speed_rpm", self.wheel_max_speed_rpm, 1e-300, 1e5, "rpm (as reaction_wheel)")
-        # Drawn within 3 sigma per axis (flight_software.uploaded_state), these keep every seed's
-        # uploaded orbit above the Earth and bound, down to the lowest allowed orbit (100 km):
-        # 3 sqrt(3) x 10 km is 52 km, and 52 m/s a few per cent of the speed to escape.
-        _within("flight.orbit_position_error_m", self.orbit_position_error_m, 0.0,
-                limits.MAX_UPLOAD_POSITION_ERROR_M, "m (1 sigma per axis, drawn within 3 sigma)")
-        _within("flight.orbit_velocity_error_m_s", self.orbit_velocity_error_m_s, 0.0,
-                limits.MAX_UPLOAD_VELOCITY_ERROR_M_S, "m/s (1 sigma per axis, drawn within 3 sigma)")
-        _within("flight.field_degree", self.field_degree, 1, 13, "(IGRF-14 has degrees 1 to 13)")
-        _require(self.coil_interference in COIL_INTERFERENCE, "flight.coil_interference",
-                 self.coil_interference, " or ".join(map(repr, COIL_INTERFERENCE)))
-        _within("flight.coil_calibration_error", self.coil_calibration_error, -1.0, 1.0, "(relative)")
-        _within("flight.duty_cycle_steps", self.duty_cycle_steps, 2, 10_000, "control periods")
 
 
 #: The spin and de-spin modes' shipped law (Eqs. 17-18: the wheel drives the bus rate).
@@ -144,8 +114,7 @@ class ControllerSection:
     law_budget_s: float = 1.0  # [s] wall-clock time a user's law may take in one call
 
     def __post_init__(self):
-        _require(self.type in CONTROLLER_TYPES, "controller.type", self.type,
-                 " or ".join(map(repr, CONTROLLER_TYPES)))
+        check_fields("controller", self)
         if self.type == "python":
             check_factory_text(self.factory)
         else:
@@ -165,5 +134,3 @@ class ControllerSection:
             else:
                 _require(factory == "", f"controller.{mode}_factory", factory,
                          f'"" unless controller.{mode}_law = "python" (it is {law!r})')
-        _require(0.0 < self.law_budget_s <= 3600.0, "controller.law_budget_s", self.law_budget_s,
-                 "a wall-clock time in (0, 3600] s")

@@ -32,11 +32,11 @@ from aosat_mj.constants import (
     IGRF14_SV_G11_NT_YR, IGRF14_SV_H11_NT_YR, IGRF14_VALID_UNTIL_YEAR, IGRF_REFERENCE_RADIUS_M,
 )
 from aosat_mj.errors import require
+from aosat_mj.keys import check_fields
+from aosat_mj.limits import IGRF14_MAX_DEGREE
 from controllers import elementwise
 from controllers.spherical_harmonics import field_ecef_t
 
-FIELD_MODELS = ("igrf14", "dipole")
-IGRF14_MAX_DEGREE = 13
 
 # ---------------------------------------------------------------- tilted dipole
 
@@ -175,11 +175,9 @@ class FieldParams:
     degree: int = IGRF14_MAX_DEGREE  # [-] IGRF-14 degree, 1 to 13 (used by "igrf14")
 
     def __post_init__(self):
-        require(self.model in FIELD_MODELS, "geomagnetic.model", self.model,
-                " or ".join(map(repr, FIELD_MODELS)))
-        require(isinstance(self.degree, int) and not isinstance(self.degree, bool)
-                and 1 <= self.degree <= IGRF14_MAX_DEGREE, "geomagnetic.degree", self.degree,
-                "an integer in [1, 13] (IGRF-14 has degrees 1 to 13)")
+        require(isinstance(self.degree, int) and not isinstance(self.degree, bool), "geomagnetic.degree",
+                self.degree, "an integer in [1, 13] (IGRF-14 has degrees 1 to 13)")
+        check_fields("geomagnetic", self)
 
 
 class GeomagneticField:

@@ -64,6 +64,8 @@ MAX_FRICTION = 2.0
 MAX_ROLLING_FRICTION = 1.0
 # [kg/m^3] the densest solid (osmium, 22,590 kg/m^3): grains are never denser.
 MAX_GRAIN_DENSITY_KG_M3 = 22_600.0
+MIN_GRAIN_DENSITY_KG_M3 = 0.1  # [kg/m^3] graphene aerogels are 0.16; below, a grain's radius overflows
+MIN_GRAIN_INERTIA_KGM2 = 1e-14  # [kg m^2, kg] a grain's least: ten times MuJoCo's mjMINVAL
 # [kg] regolith mass: the shipped chamber (90 x 90 x 200 mm, 1.62 L) full of solid
 # iron-nickel (7,900 kg/m^3, the densest meteorite) holds 12.8 kg.
 MAX_REGOLITH_MASS_KG = 12.8
@@ -98,6 +100,27 @@ MAX_GYRO_BIAS_RAD_S = 1.0
 # at the surface; a sensor that far off measures its own electronics.
 MAX_FIELD_ERROR_T = 1e-3
 
+
+
+# The loose bed: 3000 particles already run below real time (docs/performance.md);
+# beyond 10,000 a run costs hours.
+MAX_PARTICLES = 10000
+
+# Sensor mounting: the model is of a small mounting error; a larger one is a wrong axis,
+# not a tolerance.
+MAX_MISALIGNMENT_RAD = 0.1  # [rad] 5.7 deg per component (fixed part and 1 sigma)
+MAX_SCALE_FACTOR_ERROR = 0.5  # [-] fixed part; its 1 sigma at most 0.1
+MAX_SCALE_FACTOR_SIGMA = 0.1  # [-]
+MAX_COUPLING_T_PER_AM2 = 1e-2  # [T/(A m^2)] a magnetometer 2 mm from a point dipole
+
+IGRF14_MAX_DEGREE = 13  # IGRF-14's coefficients go to degree 13
+
+# The words a key may be (aosat_mj.keys); each module that reads one imports it from here.
+FIELD_MODELS = ("igrf14", "dipole")  # geomagnetic.model
+SUN_SENSOR_KINDS = ("fine", "coarse", "ideal_full_sky")  # sun_sensor.kind
+COIL_INTERFERENCE = ("compensate", "duty_cycle", "none")  # flight.coil_interference
+CONTROLLER_TYPES = ("acs", "off", "constant", "python")  # controller.type
+INTEGRATORS = ("RK4", "implicitfast", "Euler", "implicit")  # physics.integrator, contacts.integrator
 
 def is_number(value) -> bool:
     """An int or float that is finite (a bool is not a number; an int too large for a float is not finite)."""
@@ -176,7 +199,8 @@ def whole_steps(period_s: float, step_s: float) -> int | None:
 def epoch_year(epoch_utc: str, after_s: float = 0.0) -> float:
     """Decimal year of the epoch plus ``after_s`` [s]; a ConfigError naming orbit.epoch_utc
     unless it is an ISO 8601 time within the field model's years (IGRF-14: 2025-2030)."""
-    from aosat_mj.environment import SECONDS_PER_DAY, decimal_year_from_jd, julian_date_from_iso
+    from aosat_mj.constants import SECONDS_PER_DAY
+    from aosat_mj.timescales import decimal_year_from_jd, julian_date_from_iso
 
     lo, hi = constants.IGRF14_EPOCH_YEAR, constants.IGRF14_VALID_UNTIL_YEAR
     try:

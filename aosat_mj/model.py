@@ -26,11 +26,12 @@ import mujoco
 import numpy as np
 
 from aosat_mj.errors import ConfigError
+from aosat_mj.keys import changed_first
 from aosat_mj import limits
 from aosat_mj.resources import default_model_path
 from aosat_mj.bed import (
     LATTICE_CLEARANCE, Chamber, LooseRegolith, check_regolith_mass, lattice_cells, pack_particles_body_m,
-    particle_radii_m,
+    particle_masses_kg, particle_radii_m,
 )
 from aosat_mj.bed_spec import add_particles, set_wall_friction
 from controllers.smallmat import mat_mat3, mat_vec3, sym_eig3, weighted_sum
@@ -128,6 +129,23 @@ def _chamber_of(model_path: str | None) -> Chamber:
     return chamber_from_spec(load_spec(model_path))
 
 
+def _check_lightest_grain(bed: LooseRegolith, radii_m: np.ndarray) -> None:
+    """MuJoCo refuses a moving body whose mass or moment of inertia is below mjMINVAL: the
+    lightest grain (a sphere, 2/5 m r^2) keeps ten times that, or the bed's keys are refused."""
+    masses = particle_masses_kg(radii_m, bed.mass_kg)
+    i = int(np.argmin(masses * radii_m * radii_m))
+    inertia = 0.4 * float(masses[i]) * float(radii_m[i]) ** 2
+    if inertia < limits.MIN_GRAIN_INERTIA_KGM2 or float(masses[i]) < limits.MIN_GRAIN_INERTIA_KGM2:
+        lead, *others = changed_first(bed, ("radius_spread", "mass_kg", "count", "radius_m", "grain_density_kg_m3"))
+        raise ConfigError(
+            f"regolith.{lead} = {getattr(bed, lead)!r} is not allowed with "
+            + ", ".join(f"regolith.{name} = {getattr(bed, name)!r}" for name in others
+                        if getattr(bed, name) is not None)
+            + f": the lightest grain would be {float(masses[i]):.3g} kg, {float(radii_m[i]) * 1e3:.3g} mm in radius, "
+            f"a moment of inertia of {inertia:.3g} kg m^2; expected at least "
+            f"{limits.MIN_GRAIN_INERTIA_KGM2:g} (MuJoCo takes no body below 1e-15)")
+
+
 def check_bed_fits(bed: LooseRegolith, model_path: str | Path | None = None) -> None:
     """Raise ConfigError (naming regolith.*) unless the bed packs into the chamber.
 
@@ -160,17 +178,20 @@ def check_bed_fits(bed: LooseRegolith, model_path: str | Path | None = None) -> 
         # r_max is proportional to m^(1/3): scale from the same bed at 1 kg (r_max may underflow to 0).
         r_max_1kg = float(np.max(particle_radii_m(dataclasses.replace(bed, mass_kg=1.0))))
         limit = (r_limit / r_max_1kg) ** 3
+        lead, *others = changed_first(bed, ("mass_kg", "count", "grain_density_kg_m3"))
         raise ConfigError(
-            f"regolith.mass_kg = {bed.mass_kg!r} is not allowed with regolith.count = {bed.count} and "
-            f"regolith.grain_density_kg_m3 = {bed.grain_density_kg_m3:g}: its particles would be up to "
-            f"{r_max * 1e3:.3g} mm in radius; expected a mass {'<' if too_big else '>'} {limit:.3g} kg "
-            f"(particles {'under' if too_big else 'over'} {r_limit * 1e3:.3g} mm)")
+            f"regolith.{lead} = {getattr(bed, lead)!r} is not allowed with "
+            + " and ".join(f"regolith.{name} = {getattr(bed, name)!r}" for name in others)
+            + f": its particles would be up to {r_max * 1e3:.3g} mm in radius; expected, at this count and "
+            f"density, a regolith.mass_kg {'<' if too_big else '>'} {limit:.3g} kg (particles "
+            f"{'under' if too_big else 'over'} {r_limit * 1e3:.3g} mm)")
     if too_small:
         spread = 1 + bed.radius_spread
         raise ConfigError(
             f"regolith.radius_m = {bed.radius_m!r} is not allowed: expected a mean radius > "
             f"{r_small / spread * 1e3:.3g} mm (with regolith.radius_spread = {bed.radius_spread:g}): smaller "
             f"particles make a packing lattice of {cells:.3g} cells, over {limits.MAX_LATTICE_CELLS:g}")
+    _check_lightest_grain(bed, radii)
     pack_particles_body_m(radii, chamber, bed.fill, bed.seed)
 
 

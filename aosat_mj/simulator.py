@@ -34,7 +34,7 @@ from aosat_mj.coils import MagnetorquerCoils, mean_rotation_applied
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.constants import R_EARTH_EQ_M, RAD_S_PER_RPM
 from aosat_mj.disturbances import DisturbanceModels
-from aosat_mj.errors import SimulationError, UserCodeError
+from aosat_mj.errors import SimulationError, UserCodeError, one_line
 from aosat_mj.flight_software import build_coil_driver, build_flight_software, build_navigator
 from aosat_mj.health import (
     MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, check_contained, check_stable,
@@ -287,8 +287,11 @@ class Simulator:
 
     def _physics_step(self, k: int, warnings: list[str]) -> None:
         """MuJoCo's steps of one control period, then the health checks."""
-        mujoco.mj_step(self.model, self.data, self._nstep_next)
         t_next = (k + 1) * self.control_period_s
+        try:
+            mujoco.mj_step(self.model, self.data, self._nstep_next)
+        except (ValueError, mujoco.FatalError) as exc:  # an engine error (its arena full): the run stops
+            raise SimulationError(f"the simulation stopped by t = {t_next:.3f} s: MuJoCo {one_line(exc)}") from None
         check_stable(self.data, t_next, warnings)
         if not self._rigid:
             check_contained(self.data, self.aosat, t_next)

@@ -80,7 +80,7 @@ SCENARIO_CASES = {
     "mass-too-big-for-bed": (["--set", "regolith.mass_kg=5", "--set", "regolith.state=loose"],
                              "regolith.mass_kg = 5.0"),
     "density-tiny": (["--set", "regolith.grain_density_kg_m3=1e-3", "--set", "regolith.state=loose"],
-                     "regolith.mass_kg"),
+                     "regolith.grain_density_kg_m3 = 0.001 is not allowed"),
     # wrong types, and odd text
     "string-for-number": (["--set", "physics.timestep_s=fast"], "physics.timestep_s = 'fast'"),
     "bool-for-number": (["--set", "physics.timestep_s=true"], "physics.timestep_s = true"),
@@ -89,9 +89,9 @@ SCENARIO_CASES = {
     "newline-in-key": (["--set", "physics.time\nstep=1"], "physics.time"),
     # a safety limit has a ceiling: past it the run is not physics
     "drift-limit-lifted": (["--set", "physics.max_momentum_drift=1e300"],
-                           "physics.max_momentum_drift = 1e+300 is not allowed: expected a fraction in (0, 0.1]"),
+                           "physics.max_momentum_drift = 1e+300 is not allowed: expected a number in (0, 0.1]"),
     "rotation-limit-lifted": (["--set", "physics.max_rotation_per_step_rad=1e300"],
-                              "physics.max_rotation_per_step_rad = 1e+300 is not allowed: expected a rotation in "
+                              "physics.max_rotation_per_step_rad = 1e+300 is not allowed: expected a number in "
                               "(0, 1] rad"),
     # the flight software's periods tick on the control grid: refused with the nearest, never rounded
     "estimator-period-tiny": (["--set", "estimator.period_s=1e-9"],

@@ -1,7 +1,8 @@
 """A fuzzer at the boundary: hostile values for every scenario field and sweep dispersion.
 
-The fields are enumerated by walking the dataclasses of ``config.Scenario``, so a
-new field is fuzzed as soon as it exists. Each example sets one to three fields
+The fields are the table of scenario keys (``aosat_mj.scenario_keys``, built from the
+dataclasses of ``config.Scenario`` and the rules of ``aosat_mj.keys``), so a new field is
+fuzzed as soon as it exists; tests/test_keys.py walks every declared bound. Each example sets one to three fields
 (by ``--set`` or in a scenario file, with events), to hostile values (NaN, inf,
 huge, negative, zero, wrong type, empty, unicode, tables, datetimes) or to values
 near their default, and runs ``aosat_mj.cli.main(["run", ...])`` for three control
@@ -17,7 +18,6 @@ and SLOW_SWEEPS with a fresh seed each time.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import datetime
 import io
 import math
@@ -32,6 +32,7 @@ from aosat_mj import config
 from aosat_mj.batch.sweep import load_sweep
 from aosat_mj.cli import main
 from aosat_mj.errors import ConfigError
+from aosat_mj.scenario_keys import keys
 from strategies import hostile_scalars, hostile_values, near
 
 FAST_EXAMPLES, SLOW_EXAMPLES = 600, 10_000
@@ -41,8 +42,7 @@ _COMMON = dict(deadline=5000, suppress_health_check=[HealthCheck.too_slow])
 FAST = settings(max_examples=FAST_EXAMPLES, derandomize=True, **_COMMON)
 
 # Every field of every section: (section, key, default).
-FIELDS = [(name, f.name, getattr(section.default_factory(), f.name))
-          for name, section in config._SECTIONS.items() for f in dataclasses.fields(section.default_factory)]
+FIELDS = [(key.section, key.name, key.default) for key in keys().values()]
 # Scenarios of each kind that fly a period quickly: rigid, acs with a mode event, wheel steps.
 BASES = ("tumble", "spin", "nominal", "wheel-step", "despin")
 
@@ -207,11 +207,8 @@ def test_every_number_at_its_extremes(section, key, default):
         fly_settings("nominal", [(section, key, value)], False, [])
 
 
-# Every field that holds a list (a tuple default, or an optional tuple): a scalar is refused.
-LIST_FIELDS = [(name, f.name) for name, section in config._SECTIONS.items()
-               for f in dataclasses.fields(section.default_factory)
-               if isinstance(getattr(section.default_factory(), f.name), tuple)
-               or (getattr(section.default_factory(), f.name) is None and "tuple" in str(f.type))]
+# Every field that holds a list: a scalar is refused.
+LIST_FIELDS = [(key.section, key.name) for key in keys().values() if key.type.startswith("list")]
 
 
 @pytest.mark.parametrize("section, key", LIST_FIELDS, ids=[f"{s}.{k}" for s, k in LIST_FIELDS])

@@ -104,3 +104,20 @@ def test_a_loose_bed_tumbling_at_5_rpm_drifts_at_the_contact_steps_first_order()
         drift[step_s] = result.summary["momentum_drift_max_rel"]
     assert drift[0.01] > 1e-3  # far above the rigid spacecraft's 1e-6: it is the bed's
     assert 1.6 <= drift[0.01] / drift[0.005] <= 2.5
+
+
+def test_an_engine_error_in_flight_stops_the_run_with_its_records(monkeypatch):
+    """MuJoCo raising in mj_step (here its arena made too small for a 300-grain bed) is a run
+    that stops, exit 3 with the time and MuJoCo's reason, not a traceback."""
+    from aosat_mj import bed_spec
+    from aosat_mj.config import load_scenario
+    from aosat_mj.simulator import Simulator
+
+    monkeypatch.setattr(bed_spec, "ARENA_BASE_BYTES", 2**20)
+    monkeypatch.setattr(bed_spec, "ARENA_PER_GRAIN_BYTES", 0)
+    monkeypatch.setattr(bed_spec, "ARENA_PER_GRAIN_PAIR_BYTES", 0)
+    scenario = load_scenario("tumble", ["regolith.count=300", "regolith.state=loose", "controller.type=off",
+                                        "initial.omega_body_rpm=[4.0, 0.3, 0.2]"], duration_s=1.0)
+    summary = Simulator(scenario).run().summary
+    assert summary["error"].startswith("the simulation stopped by t = ")
+    assert "mj_stackAlloc" in summary["error"] and summary["ended_by"] == "unstable"

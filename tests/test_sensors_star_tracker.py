@@ -109,7 +109,7 @@ def test_three_normals_per_read_whatever_the_outcome():
 
 @pytest.mark.parametrize("kwargs, pattern", [
     (dict(cross_boresight_sigma_rad=-1e-5), r"star_tracker\.cross_boresight_sigma_rad = -1e-05 is not allowed: "
-                                            r"expected an accuracy"),
+                                            r"expected a number in \[0, 0\.1\] rad: 1 sigma"),
     (dict(roll_sigma_rad=float("inf")), r"star_tracker\.roll_sigma_rad = inf is not allowed"),
     (dict(boresight_body=(0.0, 0.0, 0.0)), r"star_tracker\.boresight_body = \[0\.0, 0\.0, 0\.0\] is not allowed"),
     (dict(update_period_s=0.0), r"star_tracker\.update_period_s = 0\.0 is not allowed"),

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aosat_mj import limits
-from aosat_mj.errors import require
+from aosat_mj.keys import check_fields
 from aosat_mj.sensors.mounting import (
     IDENTITY9, as_floats9, check_dt, check_mounting, check_perfect, draw_mounting, vector3,
 )
@@ -68,17 +68,11 @@ class GyroParams:
     perfect: bool = False
 
     def __post_init__(self):
-        for name, high in (("noise_density_rad_s_rthz", limits.MAX_GYRO_NOISE),
-                           ("rate_random_walk_rad_s2_rthz", limits.MAX_GYRO_NOISE),
-                           ("initial_bias_sigma_rad_s", limits.MAX_GYRO_BIAS_RAD_S)):
-            value = getattr(self, name)
-            require(0.0 <= value <= high, f"gyro.{name}", value, f"a value in [0, {high:g}]")
         allowed = f"three rates in [-{limits.MAX_GYRO_BIAS_RAD_S:g}, {limits.MAX_GYRO_BIAS_RAD_S:g}] rad/s"
-        bias = vector3(self.initial_bias_rad_s, "gyro.initial_bias_rad_s", allowed)
-        require(all(abs(x) <= limits.MAX_GYRO_BIAS_RAD_S for x in bias), "gyro.initial_bias_rad_s",
-                list(bias), allowed)
-        object.__setattr__(self, "initial_bias_rad_s", bias)
+        object.__setattr__(self, "initial_bias_rad_s", vector3(self.initial_bias_rad_s, "gyro.initial_bias_rad_s",
+                                                               allowed))
         check_mounting("gyro", self)
+        check_fields("gyro", self)
         check_perfect("gyro", self.perfect)
 
 

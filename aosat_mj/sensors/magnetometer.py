@@ -16,6 +16,7 @@ import numpy as np
 
 from aosat_mj import limits
 from aosat_mj.errors import require
+from aosat_mj.keys import check_fields
 from aosat_mj.sensors.mounting import (
     IDENTITY9, as_floats9, check_mounting, check_perfect, dipole_coupling_t_per_am2, draw_mounting,
     vector3,
@@ -39,7 +40,6 @@ COIL_COUPLING_DEFAULT = dipole_coupling_t_per_am2(MAGNETOMETER_FROM_COILS_M)  # 
 # data sheet's 0.5 % linearity over +-200 uT).
 MAGNETOMETER_MISALIGNMENT_SIGMA_DEFAULT = math.radians(0.5)  # [rad]
 MAGNETOMETER_SCALE_FACTOR_SIGMA_DEFAULT = 0.005  # [-]
-_MAX_COUPLING_T_PER_AM2 = 1e-2  # [T/(A m^2)] a field point 2 mm from a point dipole
 
 
 @dataclass(frozen=True)
@@ -69,22 +69,16 @@ class MagnetometerParams:
 
     def __post_init__(self):
         high = limits.MAX_FIELD_ERROR_T
-        require(0.0 <= self.noise_sigma_t <= high, "magnetometer.noise_sigma_t", self.noise_sigma_t,
-                f"a noise in [0, {high:g}] T")
-        allowed = f"three fields in [-{high:g}, {high:g}] T"
-        bias = vector3(self.bias_t, "magnetometer.bias_t", allowed)
-        require(all(abs(x) <= high for x in bias), "magnetometer.bias_t", list(bias), allowed)
-        object.__setattr__(self, "bias_t", bias)
+        object.__setattr__(self, "bias_t", vector3(self.bias_t, "magnetometer.bias_t",
+                                                   f"three fields in [-{high:g}, {high:g}] T"))
         coupling = self.coil_coupling_t_per_am2
-        allowed = (f"9 finite numbers, a 3x3 matrix row-major, each within +-{_MAX_COUPLING_T_PER_AM2:g} "
-                   "T/(A m^2)")
         ok = (isinstance(coupling, (list, tuple)) and len(coupling) == 9
-              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                      and abs(x) <= _MAX_COUPLING_T_PER_AM2 for x in coupling))
-        require(ok, "magnetometer.coil_coupling_t_per_am2",
-                list(coupling) if isinstance(coupling, tuple) else coupling, allowed)
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in coupling))
+        require(ok, "magnetometer.coil_coupling_t_per_am2", list(coupling) if isinstance(coupling, tuple) else coupling,
+                "9 finite numbers, a 3x3 matrix row-major")
         object.__setattr__(self, "coil_coupling_t_per_am2", tuple(float(x) for x in coupling))
         check_mounting("magnetometer", self)
+        check_fields("magnetometer", self)
         check_perfect("magnetometer", self.perfect)
 
     @property

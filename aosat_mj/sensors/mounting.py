@@ -27,15 +27,11 @@ import math
 import numpy as np
 
 from aosat_mj.errors import require
+from aosat_mj.limits import MAX_MISALIGNMENT_RAD, MAX_SCALE_FACTOR_ERROR
 from controllers.smallmat import mat_mat3, norm3
 
 MU0_OVER_4PI = 1e-7  # [T m / A] mu_0 / (4 pi), SI (exact before 2019; 1e-10 relative since)
 
-# Largest misalignment or scale-factor error taken: the model is of a small
-# mounting error; a larger one is a wrong axis, not a tolerance.
-MAX_MISALIGNMENT_RAD = 0.1  # [rad] 5.7 deg per component (fixed part and 1 sigma)
-MAX_SCALE_FACTOR_ERROR = 0.5  # [-] fixed part; its 1 sigma at most 0.1
-MAX_SCALE_FACTOR_SIGMA = 0.1  # [-]
 
 IDENTITY9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
@@ -85,19 +81,10 @@ def check_mounting(section: str, params) -> None:
     object.__setattr__(params, "misalignment_rad", vector3(
         params.misalignment_rad, f"{section}.misalignment_rad",
         f"a rotation vector: three finite angles in [-{MAX_MISALIGNMENT_RAD:g}, {MAX_MISALIGNMENT_RAD:g}] rad"))
-    require(all(abs(x) <= MAX_MISALIGNMENT_RAD for x in params.misalignment_rad),
-            f"{section}.misalignment_rad", list(params.misalignment_rad),
-            f"a rotation vector: three finite angles in [-{MAX_MISALIGNMENT_RAD:g}, {MAX_MISALIGNMENT_RAD:g}] rad")
-    check_real(f"{section}.misalignment_sigma_rad", params.misalignment_sigma_rad, 0.0,
-               MAX_MISALIGNMENT_RAD, f"a 1 sigma in [0, {MAX_MISALIGNMENT_RAD:g}] rad")
     object.__setattr__(params, "scale_factor_error", vector3(
         params.scale_factor_error, f"{section}.scale_factor_error",
         f"three finite scale-factor errors in (-{MAX_SCALE_FACTOR_ERROR:g}, {MAX_SCALE_FACTOR_ERROR:g})"))
-    require(all(abs(x) < MAX_SCALE_FACTOR_ERROR for x in params.scale_factor_error),
-            f"{section}.scale_factor_error", list(params.scale_factor_error),
-            f"three finite scale-factor errors in (-{MAX_SCALE_FACTOR_ERROR:g}, {MAX_SCALE_FACTOR_ERROR:g})")
-    check_real(f"{section}.scale_factor_error_sigma", params.scale_factor_error_sigma, 0.0,
-               MAX_SCALE_FACTOR_SIGMA, f"a 1 sigma in [0, {MAX_SCALE_FACTOR_SIGMA:g}]")
+    # The ranges of these and of the sigmas: aosat_mj.keys, checked with the sensor's other fields.
 
 
 def rotation_matrix(rotation_vector_rad) -> np.ndarray:

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from aosat_mj.errors import require
-from aosat_mj.sensors.mounting import check_perfect, check_real, unit3
+from aosat_mj.keys import check_fields
+from aosat_mj.sensors.mounting import check_perfect, unit3
 
 ARCSEC_RAD = math.pi / (180.0 * 3600.0)  # [rad] one second of arc
 
@@ -51,17 +52,8 @@ class StarTrackerParams:
 
     def __post_init__(self):
         require(isinstance(self.enabled, bool), "star_tracker.enabled", self.enabled, "true or false")
-        for name in ("cross_boresight_sigma_rad", "roll_sigma_rad"):
-            check_real(f"star_tracker.{name}", getattr(self, name), 0.0, 0.1,
-                       "an accuracy in [0, 0.1] rad (1 sigma)")
+        check_fields("star_tracker", self)
         object.__setattr__(self, "boresight_body", unit3(self.boresight_body, "star_tracker.boresight_body"))
-        check_real("star_tracker.max_rate_rad_s", self.max_rate_rad_s, 0.0, 100.0,
-                   "a rate in [0, 100] rad/s")
-        for name in ("sun_exclusion_rad", "earth_limb_exclusion_rad"):
-            check_real(f"star_tracker.{name}", getattr(self, name), 0.0, math.pi,
-                       "a half-angle in [0, pi] rad")
-        check_real("star_tracker.update_period_s", self.update_period_s, 1e-3, 1e6,
-                   "a period in [0.001, 1e6] s")
         check_perfect("star_tracker", self.perfect)
 
 

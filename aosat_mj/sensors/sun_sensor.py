@@ -35,11 +35,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from aosat_mj.sensors.mounting import (
-    IDENTITY9, as_floats9, check_mounting, check_perfect, check_real, draw_mounting, unit3,
+    IDENTITY9, as_floats9, check_mounting, check_perfect, draw_mounting, unit3,
 )
 from aosat_mj.errors import require
+from aosat_mj.keys import check_fields
+from aosat_mj.limits import SUN_SENSOR_KINDS
 
-SUN_SENSOR_KINDS = ("fine", "coarse", "ideal_full_sky")
 # [rad] 1 sigma per transverse axis, by class (see the module docstring)
 SUN_SENSOR_SIGMA_DEFAULT_RAD = {"fine": math.radians(0.1), "coarse": math.radians(3.0),
                                 "ideal_full_sky": math.radians(0.5)}
@@ -81,18 +82,13 @@ class SunSensorParams:
 
     def __post_init__(self):
         require(self.kind in SUN_SENSOR_KINDS, "sun_sensor.kind", self.kind,
-                " or ".join(map(repr, SUN_SENSOR_KINDS)))
-        if self.noise_sigma_rad is not None:
-            # At most pi: with a 1 sigma of half a turn the reading is already anywhere on the sky.
-            check_real("sun_sensor.noise_sigma_rad", self.noise_sigma_rad, 0.0, math.pi,
-                       "an angle in [0, pi] rad, or none for the class's")
+                " or ".join(map(repr, SUN_SENSOR_KINDS)))  # first: the field of view's rule reads it
+        object.__setattr__(self, "boresight_body", unit3(self.boresight_body, "sun_sensor.boresight_body"))
+        check_mounting("sun_sensor", self)
+        check_fields("sun_sensor", self)
         if self.fov_half_angle_rad is not None:
             require(self.kind == "fine", "sun_sensor.fov_half_angle_rad", self.fov_half_angle_rad,
                     f'none for sun_sensor.kind = {self.kind!r} (a field of view applies to "fine" only)')
-            check_real("sun_sensor.fov_half_angle_rad", self.fov_half_angle_rad, 1e-3, math.pi,
-                       "a half-cone angle in [0.001, pi] rad, or none for 70 deg")
-        object.__setattr__(self, "boresight_body", unit3(self.boresight_body, "sun_sensor.boresight_body"))
-        check_mounting("sun_sensor", self)
         check_perfect("sun_sensor", self.perfect)
 
     @property

@@ -1,0 +1,261 @@
+"""What every scenario key may be: its range, or the words it may be, and for a safety limit its ceiling.
+
+One table (``rules()``), read three ways: each section checks its values against it when
+it is built (``check_fields``), ``aosat_mj.scenario_keys`` joins it with the sections'
+dataclasses (type, default) into the list of every key that docs/keys.md shows, and the
+fuzzer draws values at and just past every bound, for many seeds.
+
+A key's unit comes from its name (``_s`` seconds, ``_rad_s`` rad/s, ``_kgm2`` kg m^2:
+the project names units). What it may be is declared here, in ``_declared``, with the
+reason where physics gives one; the numbers and their sources are in ``aosat_mj.limits``. A rule that joins two keys (a
+perigee above 100 km, a period on the control grid, a bed that fits its chamber) is its
+section's own ``__post_init__``'s, and names the key the user wrote. A key with no rule
+here is checked by the class that holds it, or takes any finite value of its type.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from aosat_mj import limits
+from aosat_mj.errors import require
+
+# Name endings and the units they mean, longest first where one ends another.
+_UNITS = (("_rad_s2_rthz", "rad/s^2/sqrt(Hz)"), ("_rad_s_rthz", "rad/s/sqrt(Hz)"),
+          ("_nm_per_rad_s", "N m/(rad/s)"), ("_t_per_am2", "T/(A m^2)"), ("_per_s", "1/s"), ("_rad_s2", "rad/s^2"), ("_rad_s", "rad/s"), ("_m_s", "m/s"), ("_kg_m3", "kg/m^3"),
+          ("_kgm2", "kg m^2"), ("_nms", "N m s"), ("_nm", "N m"), ("_am2", "A m^2"), ("_rpm", "rpm"),
+          ("_deg", "deg"), ("_rad", "rad"), ("_km", "km"), ("_kg", "kg"), ("_m", "m"), ("_s", "s"),
+          ("_t", "T"), ("_utc", "UTC"), ("_nt", "nT"))
+
+
+def unit_of(name: str) -> str:
+    """The unit a key's name says (``"-"`` where it says none)."""
+    for ending, unit in _UNITS:
+        if name.endswith(ending):
+            return unit
+    return "-"
+
+
+@dataclass(frozen=True)
+class Range:
+    """A number's allowed interval (each element's, for a list); None: no bound on that side.
+
+    ``ceiling``: the upper bound of a safety limit, past which the run it guards is not physics.
+    ``why``: what the bound means, said in the message after the interval.
+    """
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    ceiling: bool = False
+    why: str = ""
+
+    @property
+    def integer(self) -> bool:
+        """Bounds given as integers: the key is a count."""
+        return all(isinstance(b, int) for b in (self.low, self.high) if b is not None)
+
+    def holds(self, x: float) -> bool:
+        if self.low is not None and (x <= self.low if self.low_open else x < self.low):
+            return False
+        return self.high is None or (x < self.high if self.high_open else x <= self.high)
+
+    def text(self, unit: str) -> str:
+        """``"a value in (0, 0.1]"`` and the unit, as the message's "expected" says it."""
+        unit = "" if unit == "-" else f" {unit}"
+        low, high = _number(self.low), _number(self.high)
+        if self.high is None:
+            core = f"a value {'>' if self.low_open else '>='} {low}{unit}"
+        elif self.low is None:
+            core = f"a value {'<' if self.high_open else '<='} {high}{unit}"
+        else:
+            core = f"a value in {'(' if self.low_open else '['}{low}, {high}{')' if self.high_open else ']'}{unit}"
+        return f"{core}: {self.why}" if self.why else core
+
+
+def _number(x: float | None) -> str:
+    return "" if x is None else str(x) if isinstance(x, int) else f"{x:g}"
+
+
+POSITIVE = Range(0.0, None, low_open=True)
+
+
+def check_value(path: str, value: Any) -> None:
+    """ConfigError "PATH = VALUE is not allowed: expected ..." unless ``value`` is what key
+    ``path`` may be (a key with no rule takes anything its type allows)."""
+    rule = rules().get(path)
+    if rule is None or value is None:  # None: an optional value not given
+        return
+    if isinstance(rule, tuple):
+        require(value in rule, path, value, " or ".join(map(repr, rule)))
+        return
+    if hasattr(value, "tolist"):  # a NumPy array or scalar, from Python
+        value = value.tolist()
+    unit = unit_of(path)
+    if rule.integer:
+        allowed = rule.text(unit).replace("a value", "an integer", 1)
+        require(isinstance(value, int) and not isinstance(value, bool) and rule.holds(value), path, value, allowed)
+    elif isinstance(value, (tuple, list)):
+        allowed = rule.text(unit).replace("a value", "finite values", 1)
+        require(all(limits.is_number(x) and rule.holds(x) for x in value), path, list(value), f"{allowed} each")
+    else:
+        allowed = rule.text(unit).replace("a value", "a number", 1)
+        require(limits.is_number(value) and rule.holds(value), path, value, allowed)
+
+
+_RULES: dict | None = None
+
+
+def rules() -> dict[str, Range | tuple[str, ...]]:
+    """What each key may be, ``{"section.name": rule}``: a Range, or a tuple of the strings it may be."""
+    global _RULES
+    if _RULES is None:
+        _RULES = _declared()
+    return _RULES
+
+
+def _declared() -> dict[str, Range | tuple[str, ...]]:
+    from aosat_mj.limits import (
+        COIL_INTERFERENCE, CONTROLLER_TYPES, FIELD_MODELS, IGRF14_MAX_DEGREE, INTEGRATORS, MAX_COUPLING_T_PER_AM2,
+        MAX_MISALIGNMENT_RAD, MAX_PARTICLES, MAX_SCALE_FACTOR_ERROR, MAX_SCALE_FACTOR_SIGMA, SUN_SENSOR_KINDS,
+    )
+    from controllers.mode_manager import MODES
+
+    integrators = INTEGRATORS
+    # A 1U CubeSat's principal moments are ~2e-3 kg m^2, a 12U's ~0.2; the gains derived from
+    # them stay normal numbers across this range.
+    INERTIA = Range(1e-6, 100.0, why="a chip-sat's to a small satellite's")
+    angle = Range(-limits.MAX_ANGLE_DEG, limits.MAX_ANGLE_DEG)
+    altitude = Range(limits.MIN_PERIGEE_ALTITUDE_KM, limits.MAX_ALTITUDE_KM, low_open=True,
+                     why="above the atmosphere, inside the Earth's Hill sphere")
+    return {
+        "scenario.duration_s": POSITIVE,
+        "scenario.seed": Range(0, limits.SEED_MAX),
+        "scenario.stop_on_mode": ("", *MODES),
+        "orbit.altitude_km": altitude,
+        "orbit.eccentricity": Range(0.0, 1.0, high_open=True, why="a closed orbit"),
+        "orbit.inclination_deg": Range(0.0, 180.0),
+        "orbit.raan_deg": angle,
+        "orbit.arg_perigee_deg": angle,
+        "orbit.arg_latitude_deg": angle,
+        "physics.timestep_s": POSITIVE,
+        "physics.control_period_s": POSITIVE,
+        "physics.integrator": integrators,
+        "physics.adaptive_reference_rate_rad_s": Range(*limits.ADAPTIVE_RATE_RANGE_RAD_S),
+        "physics.max_momentum_drift": Range(
+            0.0, limits.MAX_MOMENTUM_DRIFT_CEILING, low_open=True, ceiling=True,
+            why="a run whose angular momentum drifts further from what the torques explain is not physics"),
+        "physics.max_rotation_per_step_rad": Range(
+            0.0, limits.MAX_ROTATION_PER_STEP_CEILING_RAD, low_open=True, ceiling=True,
+            why="past a radian a step, the integrator's error is of the order of the motion"),
+        "contacts.timestep_s": POSITIVE,
+        "contacts.integrator": integrators,
+        "contacts.solver": ("CG", "Newton", "PGS"),
+        "contacts.cone": ("elliptic", "pyramidal"),
+        "contacts.iterations": Range(1, limits.MAX_SOLVER_ITERATIONS),
+        "contacts.tolerance": Range(0.0, 1.0, low_open=True, why="a relative residual"),
+        "initial.omega_body_rpm": Range(-limits.MAX_BODY_RATE_RPM, limits.MAX_BODY_RATE_RPM),
+        "initial.rate_frame": ("inertial", "orbit"),
+        "initial.euler321_bo_deg": angle,
+        "initial.mode": MODES,
+        "regolith.state": ("stowed", "lumped", "loose"),
+        "regolith.mass_kg": Range(limits.MIN_REGOLITH_MASS_KG, limits.MAX_REGOLITH_MASS_KG,
+                                  why="a microgram to the chamber full of solid iron-nickel"),
+        "regolith.count": Range(1, MAX_PARTICLES, why="beyond it a run costs hours"),
+        "regolith.radius_m": Range(1e-6, 0.045, why="dust to half the chamber's 90 mm width (the fit with "
+                                   "the size spread is checked where a bed flies); none derives it from the "
+                                   "grain density"),
+        "regolith.radius_spread": Range(0.0, 1.0, high_open=True),
+        "regolith.grain_density_kg_m3": Range(limits.MIN_GRAIN_DENSITY_KG_M3, limits.MAX_GRAIN_DENSITY_KG_M3,
+                                              why="the lightest aerogels to osmium, the densest solid"),
+        "regolith.friction": Range(0.0, limits.MAX_FRICTION, why="dry rock on rock: 0.3-0.9"),
+        "regolith.solref_timeconst_s": Range(0.0, 1.0, low_open=True),
+        "regolith.solref_dampratio": Range(0.0, 100.0, low_open=True),
+        "regolith.restitution": Range(0.0, 1.0, low_open=True, high_open=True),
+        "regolith.rolling_friction": Range(0.0, limits.MAX_ROLLING_FRICTION,
+                                           why="of the grain radius; 0.1-0.5 for angular grains"),
+        "regolith.torsional_friction": Range(0.0, limits.MAX_ROLLING_FRICTION, why="of the grain radius"),
+        "regolith.wall_friction": Range(0.0, limits.MAX_FRICTION, why="0: the grain's own governs"),
+        "regolith.fill": ("top", "random"),
+        "reaction_wheel.max_torque_nm": POSITIVE,
+        # The fastest rotors flown, flywheel energy stores, spin at 60,000 rpm.
+        "reaction_wheel.max_speed_rpm": Range(0.0, 1e5, low_open=True),
+        "reaction_wheel.coulomb_friction_nm": Range(0.0),
+        "reaction_wheel.viscous_friction_nm_per_rad_s": Range(0.0),
+        "geomagnetic.model": FIELD_MODELS,
+        "geomagnetic.degree": Range(1, IGRF14_MAX_DEGREE, why="IGRF-14 has degrees 1 to 13"),
+        "gyro.noise_density_rad_s_rthz": Range(0.0, limits.MAX_GYRO_NOISE),
+        "gyro.rate_random_walk_rad_s2_rthz": Range(0.0, limits.MAX_GYRO_NOISE),
+        "gyro.initial_bias_rad_s": Range(-limits.MAX_GYRO_BIAS_RAD_S, limits.MAX_GYRO_BIAS_RAD_S),
+        "gyro.initial_bias_sigma_rad_s": Range(0.0, limits.MAX_GYRO_BIAS_RAD_S),
+        "magnetometer.noise_sigma_t": Range(0.0, limits.MAX_FIELD_ERROR_T),
+        "magnetometer.bias_t": Range(-limits.MAX_FIELD_ERROR_T, limits.MAX_FIELD_ERROR_T),
+        "magnetometer.coil_coupling_t_per_am2": Range(-MAX_COUPLING_T_PER_AM2, MAX_COUPLING_T_PER_AM2,
+                                                      why="a 3x3 matrix row-major"),
+        "sun_sensor.kind": SUN_SENSOR_KINDS,
+        # At most pi: with a 1 sigma of half a turn the reading is already anywhere on the sky.
+        "sun_sensor.noise_sigma_rad": Range(0.0, math.pi, why="none for the class's"),
+        "sun_sensor.fov_half_angle_rad": Range(1e-3, math.pi, why="a half-cone; none for 70 deg"),
+        "star_tracker.cross_boresight_sigma_rad": Range(0.0, 0.1, why="1 sigma"),
+        "star_tracker.roll_sigma_rad": Range(0.0, 0.1, why="1 sigma"),
+        "star_tracker.max_rate_rad_s": Range(0.0, 100.0),
+        "star_tracker.sun_exclusion_rad": Range(0.0, math.pi),
+        "star_tracker.earth_limb_exclusion_rad": Range(0.0, math.pi),
+        "star_tracker.update_period_s": Range(1e-3, 1e6),
+        "magnetorquer.max_dipole_am2": POSITIVE,
+        "disturbances.drag_cd": Range(0.0, 10.0, why="free-molecular flow gives 2-4"),
+        "disturbances.srp_specular": Range(0.0, 1.0),
+        "disturbances.srp_diffuse": Range(0.0, 1.0),
+        # A CubeSat's residual dipole is 1e-3 to 0.1 A m^2; 10 is fifty times its own coils.
+        "disturbances.residual_dipole_am2": Range(-10.0, 10.0),
+        "recording.decimation": Range(1, limits.MAX_DECIMATION),
+        "recording.output_period_s": Range(0.0, limits.MAX_OUTPUT_PERIOD_S, why="0: every recorded step"),
+        "flight.altitude_km": altitude,
+        "flight.j_min_kgm2": INERTIA,
+        "flight.j_xx_kgm2": INERTIA,
+        "flight.j_yy_kgm2": INERTIA,
+        "flight.max_dipole_am2": POSITIVE,
+        "flight.wheel_inertia_kgm2": POSITIVE,
+        "flight.wheel_max_speed_rpm": Range(0.0, 1e5, low_open=True),
+        # Drawn within 3 sigma per axis, these keep every seed's uploaded orbit above the Earth
+        # and bound, down to the lowest allowed orbit: 3 sqrt(3) x 10 km is 52 km, and 52 m/s a
+        # few per cent of the speed to escape.
+        "flight.orbit_position_error_m": Range(0.0, limits.MAX_UPLOAD_POSITION_ERROR_M,
+                                               why="1 sigma per axis, drawn within 3 sigma"),
+        "flight.orbit_velocity_error_m_s": Range(0.0, limits.MAX_UPLOAD_VELOCITY_ERROR_M_S,
+                                                 why="1 sigma per axis, drawn within 3 sigma"),
+        "flight.field_degree": Range(1, 13, why="IGRF-14 has degrees 1 to 13"),
+        "flight.coil_interference": COIL_INTERFERENCE,
+        "flight.coil_calibration_error": Range(-1.0, 1.0, why="relative"),
+        "flight.duty_cycle_steps": Range(2, 10_000, why="control periods"),
+        **{f"{sensor}.{name}": rule for sensor in ("gyro", "magnetometer", "sun_sensor")
+           for name, rule in (("misalignment_rad", Range(-MAX_MISALIGNMENT_RAD, MAX_MISALIGNMENT_RAD)),
+                              ("misalignment_sigma_rad", Range(0.0, MAX_MISALIGNMENT_RAD)),
+                              ("scale_factor_error", Range(-MAX_SCALE_FACTOR_ERROR, MAX_SCALE_FACTOR_ERROR,
+                                                           low_open=True, high_open=True)),
+                              ("scale_factor_error_sigma", Range(0.0, MAX_SCALE_FACTOR_SIGMA)))},
+        "controller.type": CONTROLLER_TYPES,
+        "controller.law_budget_s": Range(0.0, 3600.0, low_open=True, why="wall-clock time"),
+    }
+
+
+def changed_first(obj: Any, names: Sequence[str]) -> list[str]:
+    """A joint rule's field names, those changed from their defaults first: the message of a
+    rule over two keys leads with the one the user wrote."""
+    defaults = {f.name: f.default for f in dataclasses.fields(obj)}
+    return sorted(names, key=lambda name: getattr(obj, name) == defaults.get(name))
+
+
+def check_section(section: str, values: Mapping[str, Any]) -> None:
+    """Check each of a section's ``values`` ({name: value}) against its key's rule (ConfigError)."""
+    for name, value in values.items():
+        check_value(f"{section}.{name}", value)
+
+
+def check_fields(section: str, obj: Any) -> None:
+    """``check_section`` on a section dataclass's own field values, in field order."""
+    check_section(section, {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)})
