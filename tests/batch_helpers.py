@@ -9,6 +9,15 @@ from aosat_mj.simulator import Simulator
 
 TIMING = {"wall_time_s", "real_time_factor"}  # the only summary values a rerun may change
 
+# The smallest sweep: two one-second tumbles.
+TINY_SWEEP = """
+[sweep]
+scenario = "tumble"
+runs = 2
+seed = 1
+duration_s = 1.0
+"""
+
 
 def same(a: dict, b: dict) -> bool:
     """Equal bit for bit: repr tells -0.0 from 0.0 and compares NaN with NaN."""

@@ -26,7 +26,7 @@ from aosat_mj.batch import flatten_summary, load_sweep, run_batch, run_one, run_
 from aosat_mj.cli import main
 from aosat_mj.flight_software import build_flight_software
 from aosat_mj.records import output_rows
-from batch_helpers import one_error_line, rerun_command, same, untimed
+from batch_helpers import TINY_SWEEP, one_error_line, rerun_command, same, untimed
 
 def write_sweep(path: Path, text: str) -> Path:
     path.write_text(text)
@@ -285,13 +285,7 @@ def test_a_dead_worker_loses_no_run(tmp_path, runner, statuses):
     assert all("worker process running it died" in r["error"] for r in rows if r["status"] == "failed")
 
 
-BASE = """
-[sweep]
-scenario = "tumble"
-runs = 2
-seed = 1
-duration_s = 1.0
-"""
+BASE = TINY_SWEEP
 
 
 @pytest.mark.parametrize("text, message", [

@@ -26,15 +26,9 @@ import pytest
 
 from aosat_mj.batch import executors, run_batch
 from aosat_mj.cli import main
-from batch_helpers import one_error_line, same, untimed
+from batch_helpers import TINY_SWEEP, one_error_line, same, untimed
 
-BASE = """
-[sweep]
-scenario = "tumble"
-runs = 2
-seed = 1
-duration_s = 1.0
-"""
+BASE = TINY_SWEEP
 
 
 def _dask():
