@@ -45,7 +45,8 @@ from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.flight_config import ControllerSection, FlightSection
 from aosat_mj.geomagnetic import FieldParams
-from aosat_mj.keys import changed_first, check_fields
+from aosat_mj.keys import check_fields
+from controllers.checks import changed_first
 from aosat_mj.resources import scenarios_dir
 from aosat_mj.sensors import GyroParams, MagnetometerParams, StarTrackerParams, SunSensorParams
 from controllers.estimation import EstimatorParams

@@ -8,7 +8,6 @@ validated once, on load, like every section (``aosat_mj.config``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from aosat_mj import constants
@@ -70,11 +69,6 @@ class FlightSection:
 
     def __post_init__(self):
         check_fields("flight", self)
-        # The B-dot gain takes the inclination plus the dipole's tilt, at most 180 deg.
-        tilt_deg = math.degrees(constants.GEOMAGNETIC_DIPOLE_TILT_2025_RAD)
-        _require(0 <= self.inclination_deg <= 180 - tilt_deg, "flight.inclination_deg",
-                 self.inclination_deg, f"an inclination in [0, {180 - tilt_deg:.2f}] deg (with the "
-                 f"geomagnetic dipole's {tilt_deg:.2f} deg tilt, at most 180 deg)")
 
 
 #: The spin and de-spin modes' shipped law (Eqs. 17-18: the wheel drives the bus rate).

@@ -17,71 +17,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
-from aosat_mj import limits
+from aosat_mj import constants, limits
 from aosat_mj.errors import require
+from controllers.checks import POSITIVE, Bound
 
-# Name endings and the units they mean, longest first where one ends another.
-_UNITS = (("_rad_s2_rthz", "rad/s^2/sqrt(Hz)"), ("_rad_s_rthz", "rad/s/sqrt(Hz)"),
-          ("_nm_per_rad_s", "N m/(rad/s)"), ("_t_per_am2", "T/(A m^2)"), ("_per_s", "1/s"), ("_rad_s2", "rad/s^2"), ("_rad_s", "rad/s"), ("_m_s", "m/s"), ("_kg_m3", "kg/m^3"),
-          ("_kgm2", "kg m^2"), ("_nms", "N m s"), ("_nm", "N m"), ("_am2", "A m^2"), ("_rpm", "rpm"),
-          ("_deg", "deg"), ("_rad", "rad"), ("_km", "km"), ("_kg", "kg"), ("_m", "m"), ("_s", "s"),
-          ("_t", "T"), ("_utc", "UTC"), ("_nt", "nT"))
-
-
-def unit_of(name: str) -> str:
-    """The unit a key's name says (``"-"`` where it says none)."""
-    for ending, unit in _UNITS:
-        if name.endswith(ending):
-            return unit
-    return "-"
-
-
-@dataclass(frozen=True)
-class Range:
-    """A number's allowed interval (each element's, for a list); None: no bound on that side.
-
-    ``ceiling``: the upper bound of a safety limit, past which the run it guards is not physics.
-    ``why``: what the bound means, said in the message after the interval.
-    """
-
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
-    high_open: bool = False
-    ceiling: bool = False
-    why: str = ""
-
-    @property
-    def integer(self) -> bool:
-        """Bounds given as integers: the key is a count."""
-        return all(isinstance(b, int) for b in (self.low, self.high) if b is not None)
-
-    def holds(self, x: float) -> bool:
-        if self.low is not None and (x <= self.low if self.low_open else x < self.low):
-            return False
-        return self.high is None or (x < self.high if self.high_open else x <= self.high)
-
-    def text(self, unit: str) -> str:
-        """``"a value in (0, 0.1]"`` and the unit, as the message's "expected" says it."""
-        unit = "" if unit == "-" else f" {unit}"
-        low, high = _number(self.low), _number(self.high)
-        if self.high is None:
-            core = f"a value {'>' if self.low_open else '>='} {low}{unit}"
-        elif self.low is None:
-            core = f"a value {'<' if self.high_open else '<='} {high}{unit}"
-        else:
-            core = f"a value in {'(' if self.low_open else '['}{low}, {high}{')' if self.high_open else ']'}{unit}"
-        return f"{core}: {self.why}" if self.why else core
-
-
-def _number(x: float | None) -> str:
-    return "" if x is None else str(x) if isinstance(x, int) else f"{x:g}"
-
-
-POSITIVE = Range(0.0, None, low_open=True)
+Range = Bound  # the loader's name for it
 
 
 def check_value(path: str, value: Any) -> None:
@@ -95,16 +37,8 @@ def check_value(path: str, value: Any) -> None:
         return
     if hasattr(value, "tolist"):  # a NumPy array or scalar, from Python
         value = value.tolist()
-    unit = unit_of(path)
-    if rule.integer:
-        allowed = rule.text(unit).replace("a value", "an integer", 1)
-        require(isinstance(value, int) and not isinstance(value, bool) and rule.holds(value), path, value, allowed)
-    elif isinstance(value, (tuple, list)):
-        allowed = rule.text(unit).replace("a value", "finite values", 1)
-        require(all(limits.is_number(x) and rule.holds(x) for x in value), path, list(value), f"{allowed} each")
-    else:
-        allowed = rule.text(unit).replace("a value", "a number", 1)
-        require(limits.is_number(value) and rule.holds(value), path, value, allowed)
+    require(rule.allows(value), path, list(value) if isinstance(value, tuple) else value,
+            rule.expected(path, value))
 
 
 _RULES: dict | None = None
@@ -162,6 +96,7 @@ def _declared() -> dict[str, Range | tuple[str, ...]]:
         "initial.rate_frame": ("inertial", "orbit"),
         "initial.euler321_bo_deg": angle,
         "initial.mode": MODES,
+        "initial.wheel_speed_rpm": Range(-1e5, 1e5, why="as reaction_wheel.max_speed_rpm"),
         "regolith.state": ("stowed", "lumped", "loose"),
         "regolith.mass_kg": Range(limits.MIN_REGOLITH_MASS_KG, limits.MAX_REGOLITH_MASS_KG,
                                   why="a microgram to the chamber full of solid iron-nickel"),
@@ -215,6 +150,9 @@ def _declared() -> dict[str, Range | tuple[str, ...]]:
         "recording.decimation": Range(1, limits.MAX_DECIMATION),
         "recording.output_period_s": Range(0.0, limits.MAX_OUTPUT_PERIOD_S, why="0: every recorded step"),
         "flight.altitude_km": altitude,
+        # The B-dot gain takes the inclination plus the dipole's tilt, at most 180 deg.
+        "flight.inclination_deg": Range(0.0, 180.0 - math.degrees(constants.GEOMAGNETIC_DIPOLE_TILT_2025_RAD),
+                                        why="with the geomagnetic dipole's 9.21 deg tilt, at most 180 deg"),
         "flight.j_min_kgm2": INERTIA,
         "flight.j_xx_kgm2": INERTIA,
         "flight.j_yy_kgm2": INERTIA,
@@ -239,15 +177,10 @@ def _declared() -> dict[str, Range | tuple[str, ...]]:
                                                            low_open=True, high_open=True)),
                               ("scale_factor_error_sigma", Range(0.0, MAX_SCALE_FACTOR_SIGMA)))},
         "controller.type": CONTROLLER_TYPES,
+        "controller.dipole_body_am2": Range(why="the coils saturate it"),
+        "controller.wheel_torque_bus_nm": Range(why="the wheel saturates it"),
         "controller.law_budget_s": Range(0.0, 3600.0, low_open=True, why="wall-clock time"),
     }
-
-
-def changed_first(obj: Any, names: Sequence[str]) -> list[str]:
-    """A joint rule's field names, those changed from their defaults first: the message of a
-    rule over two keys leads with the one the user wrote."""
-    defaults = {f.name: f.default for f in dataclasses.fields(obj)}
-    return sorted(names, key=lambda name: getattr(obj, name) == defaults.get(name))
 
 
 def check_section(section: str, values: Mapping[str, Any]) -> None:

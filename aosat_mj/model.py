@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 
 from aosat_mj.errors import ConfigError
-from aosat_mj.keys import changed_first
+from controllers.checks import changed_first
 from aosat_mj import limits
 from aosat_mj.resources import default_model_path
 from aosat_mj.bed import (

@@ -1,5 +1,6 @@
 """The table of every scenario key: its type, unit and default from its section's dataclass,
-and what it may be from ``aosat_mj.keys``.
+and what it may be from ``aosat_mj.keys`` or, for the flight software's own sections, from
+the ``BOUNDS`` their classes declare (``controllers.checks.Bound``).
 
 ``keys()`` is what the fuzzer enumerates; ``python -m aosat_mj.scenario_keys`` writes it
 as docs/keys.md.
@@ -13,7 +14,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from aosat_mj.config import Scenario
-from aosat_mj.keys import Range, check_value, rules, unit_of
+from aosat_mj.keys import Range, check_value, rules
+from controllers.checks import unit_of
 
 
 @dataclass(frozen=True)
@@ -64,10 +66,12 @@ def _build() -> dict[str, Key]:
         cls = section.default_factory
         for f in dataclasses.fields(cls):  # the defaults from the fields: building a section checks it here
             path = f"{section.name}.{f.name}"
-            rule = left.pop(path, None)
+            # The loader's rule, or the bound the section's own class declares (controllers/).
+            rule = left.pop(path, None) or getattr(cls, "BOUNDS", {}).get(f.name)
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
             kind = _type_of(default, str(f.type) if not f.name.endswith("_utc") else "_utc")
-            keys[path] = Key(path, kind, unit_of(f.name), default, f"{cls.__module__}.{cls.__qualname__}",
+            unit = (rule.unit if isinstance(rule, Range) else "") or unit_of(f.name)
+            keys[path] = Key(path, kind, unit, default, f"{cls.__module__}.{cls.__qualname__}",
                              range=rule if isinstance(rule, Range) else None,
                              choices=tuple(rule) if isinstance(rule, tuple) else None)
     if left:  # a rule for a key that no section has: a renamed field left behind
@@ -107,7 +111,7 @@ def markdown() -> str:
         elif key.type == "boolean":
             allowed = "true or false"
         else:
-            allowed = f"not declared here: `{key.owner.rpartition('.')[2]}` checks its own"
+            allowed = f"`{key.owner.rpartition('.')[2]}`'s own rule"
         lines.append(f"| `{key.name}` | {key.type} | {key.unit} | `{_shown_default(key.default)}` | {allowed} |")
     return "\n".join(lines).replace("\n\n\n", "\n\n") + "\n"
 

@@ -14,7 +14,7 @@ from typing import ClassVar
 import numpy as np
 
 from controllers.base import AD_NONE, ActuatorCommand, Navigation
-from controllers.checks import check_positive, store_floats, xyz, xyz4
+from controllers.checks import Bound, check_bounds, non_negative, positive, store_floats, xyz, xyz4
 
 
 @dataclass(frozen=True)
@@ -23,14 +23,11 @@ class _AttitudePDGains:
     kd: float  # [N m s] per rad/s of omega_BO
 
     _section: ClassVar[str] = ""
-    _kp_zero_ok: ClassVar[bool] = True
+    # kp = 0 is pure rate damping, for de-tumble; the nominal mode must drive q_e -> 0.
+    BOUNDS: ClassVar[dict[str, Bound]] = {"kp": non_negative("N m"), "kd": positive("N m s")}
 
     def __post_init__(self):
-        if self._kp_zero_ok:
-            check_positive(self._section, "kp", self.kp, "a gain >= 0 N m", zero_ok=True)
-        else:
-            check_positive(self._section, "kp", self.kp, "a gain > 0 N m")
-        check_positive(self._section, "kd", self.kd, "a gain > 0 N m s")
+        check_bounds(self, self._section)
         store_floats(self, ("kp", "kd"))
 
 
@@ -46,7 +43,6 @@ class DetumblePDGains(_AttitudePDGains):
     kd: float = 9e-3  # [N m s] paper, de-tumble mode: K_d = 9E-3
 
     _section: ClassVar[str] = "detumble"
-    _kp_zero_ok: ClassVar[bool] = True
 
 
 @dataclass(frozen=True)
@@ -60,7 +56,7 @@ class NominalPDGains(_AttitudePDGains):
     kd: float = 9e-3  # [N m s] paper, nominal mode: K_d = 9E-3
 
     _section: ClassVar[str] = "nominal"
-    _kp_zero_ok: ClassVar[bool] = False
+    BOUNDS: ClassVar[dict[str, Bound]] = {"kp": positive("N m"), "kd": positive("N m s")}
 
 
 class _AttitudePD:

@@ -20,7 +20,9 @@ from typing import ClassVar
 import numpy as np
 
 from controllers.base import OFF_COMMAND, ActuatorCommand, Navigation
-from controllers.checks import check_positive, given, is_real, reject, store_floats, xyz
+from controllers.checks import (
+    NON_NEGATIVE, POSITIVE, Bound, check_bounds, check_positive, given, is_real, positive, reject, store_floats, xyz,
+)
 
 # Below this the magnetometer is not reading the geomagnetic field (22-50 uT
 # at 400 km, docs/physics.md section 4): a B-dot law then commands zero.
@@ -100,14 +102,11 @@ class BdotGains:
     max_sample_gap_s: float = 1.0
 
     _section: ClassVar[str] = "bdot"
+    BOUNDS: ClassVar[dict[str, Bound]] = {"k": positive("N m s"), "min_field_t": NON_NEGATIVE,
+                                          "max_sample_gap_s": POSITIVE}
 
     def __post_init__(self):
-        if self.k is not None:
-            check_positive(self._section, "k", self.k, "a gain > 0 N m s")
-        check_positive(self._section, "min_field_t", self.min_field_t, "a field >= 0 T",
-                        zero_ok=True)
-        check_positive(self._section, "max_sample_gap_s", self.max_sample_gap_s,
-                        "a time > 0 s")
+        check_bounds(self, self._section)
         store_floats(self, ("k", "min_field_t", "max_sample_gap_s"))
 
 
@@ -209,13 +208,10 @@ class BangBangBdotGains:
     min_field_t: float = MIN_FIELD_T  # [T] below it: command zero (see BdotGains)
 
     _section: ClassVar[str] = "bdot_bang_bang"
+    BOUNDS: ClassVar[dict[str, Bound]] = {"max_dipole_am2": POSITIVE, "min_field_t": NON_NEGATIVE}
 
     def __post_init__(self):
-        if self.max_dipole_am2 is not None:
-            check_positive(self._section, "max_dipole_am2", self.max_dipole_am2,
-                            "a dipole > 0 A m^2")
-        check_positive(self._section, "min_field_t", self.min_field_t, "a field >= 0 T",
-                        zero_ok=True)
+        check_bounds(self, self._section)
         store_floats(self, ("max_dipole_am2", "min_field_t"))
 
 

@@ -88,12 +88,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, fields
-from typing import Iterable
+from dataclasses import dataclass
+from typing import ClassVar, Iterable
 
 import numpy as np
 
 from controllers.base import AD_DIVERGED, RAD_S_PER_RPM, Navigation
+from controllers.checks import NON_NEGATIVE, POSITIVE, Bound, check_bounds
 
 MODES = ("off", "detumble", "nominal", "spin", "despin", "safe")
 
@@ -239,32 +240,20 @@ class ModeManagerParams:
     # noise around zero, whose ratio means nothing, does not trip it.
     divergence_floor_fraction: float = 0.05
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "detumble_exit_rate_rad_s": POSITIVE, "detumble_hold_s": NON_NEGATIVE,
+        "despin_exit_rate_rad_s": POSITIVE, "despin_hold_s": NON_NEGATIVE,
+        "spin_max_duration_s": Bound(0.0, None, low_open=True, why="none: no timer"),
+        "spin_settle_grace_s": NON_NEGATIVE,
+        "wheel_speed_limit_fraction": Bound(0.0, 1.0, low_open=True, why="of the wheel's top speed"),
+        "despin_wheel_rise_rpm": NON_NEGATIVE,
+        "max_coning_deg": Bound(0.0, 180.0, low_open=True, high_open=True),
+        "coning_min_rate_fraction": POSITIVE, "coning_hold_s": NON_NEGATIVE, "divergence_window_s": POSITIVE,
+        "divergence_factor": Bound(1.0, None, low_open=True), "divergence_floor_fraction": POSITIVE,
+    }
+
     def __post_init__(self):
-        pos = (lambda v: v > 0, "a value > 0 (finite)")
-        nonneg = (lambda v: v >= 0, "a value >= 0 (finite)")
-        fraction = (lambda v: 0 < v <= 1, "a fraction in (0, 1]")
-        checks = {
-            "detumble_exit_rate_rad_s": pos,
-            "detumble_hold_s": nonneg,
-            "despin_exit_rate_rad_s": pos,
-            "despin_hold_s": nonneg,
-            "spin_settle_grace_s": nonneg,
-            "wheel_speed_limit_fraction": fraction,
-            "despin_wheel_rise_rpm": nonneg,
-            "max_coning_deg": (lambda v: 0 < v < 180, "an angle in (0, 180) deg"),
-            "coning_min_rate_fraction": pos,
-            "coning_hold_s": nonneg,
-            "divergence_window_s": pos,
-            "divergence_factor": (lambda v: v > 1, "a factor > 1 (finite)"),
-            "divergence_floor_fraction": pos,
-        }
-        for f in fields(self):
-            if f.name == "spin_max_duration_s":
-                _number(f.name, self.spin_max_duration_s, lambda v: v > 0,
-                        "None or a duration > 0 s (finite)", optional=True)
-            else:
-                ok, allowed = checks[f.name]
-                _number(f.name, getattr(self, f.name), ok, allowed)
+        check_bounds(self, "mode_manager")
 
 
 def _unpack3(v):

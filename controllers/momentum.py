@@ -39,7 +39,9 @@ import numpy as np
 
 from controllers.base import OFF_COMMAND, ActuatorCommand, Navigation
 from controllers.bdot import MIN_FIELD_T, avanzini_rate
-from controllers.checks import check_positive, given, is_real, reject, store_floats, xyz
+from controllers.checks import (
+    NON_NEGATIVE, POSITIVE, Bound, check_bounds, given, reject, store_floats, xyz,
+)
 
 
 def momentum_gain_per_s(mean_motion_rad_s: float, inclination_rad: float) -> float:
@@ -78,19 +80,16 @@ class MomentumGains:
 
     _section: ClassVar[str] = "momentum"
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {"k_per_s": POSITIVE, "inertia_kgm2": POSITIVE,
+                                          "max_dipole_am2": POSITIVE, "min_field_t": NON_NEGATIVE}
+
     def __post_init__(self):
-        s = self._section
-        if self.k_per_s is not None:
-            check_positive(s, "k_per_s", self.k_per_s, "a rate > 0 1/s")
-        if self.inertia_kgm2 is not None:
-            j = self.inertia_kgm2
-            if (not isinstance(j, (tuple, list)) or len(j) != 3
-                    or not all(is_real(v) and v > 0.0 for v in j)):
-                reject(s, "inertia_kgm2", j, "three principal moments > 0 kg m^2 (finite)")
+        j = self.inertia_kgm2
+        if j is not None and (not isinstance(j, (tuple, list)) or len(j) != 3):
+            reject(self._section, "inertia_kgm2", j, "three principal moments > 0 kg m^2 (finite)")
+        check_bounds(self, self._section)
+        if j is not None:
             object.__setattr__(self, "inertia_kgm2", tuple(float(v) for v in j))
-        if self.max_dipole_am2 is not None:
-            check_positive(s, "max_dipole_am2", self.max_dipole_am2, "a dipole > 0 A m^2")
-        check_positive(s, "min_field_t", self.min_field_t, "a field >= 0 T", zero_ok=True)
         store_floats(self, ("k_per_s", "max_dipole_am2", "min_field_t"))
 
 

@@ -59,7 +59,10 @@ from typing import ClassVar
 import numpy as np
 
 from controllers.base import AD_NONE, RAD_S_PER_RPM, ActuatorCommand, Navigation
-from controllers.checks import check_positive, given, reject, store_floats, xyz, xyz4
+from controllers.checks import (
+    NON_NEGATIVE, POSITIVE, Bound, changed_first, check_bounds, given, non_negative, positive, reject, store_floats,
+    xyz, xyz4,
+)
 
 _C45 = math.sqrt(0.5)  # cos 45 deg = sin 45 deg: q_TO = (c, 0, 0, c), +90 deg about o3
 
@@ -98,19 +101,19 @@ class PointingGains:
     yaw_hold_speed_rpm: float = 300.0  # [rpm] ... and below which it is held again
 
     _section: ClassVar[str] = "pointing"
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "wheel_kp": non_negative("N m"), "wheel_kd": positive("N m s"), "kp": non_negative("N m"),
+        "kd": positive("N m s"), "momentum_gain_per_s": NON_NEGATIVE, "max_slew_rate_rad_s": POSITIVE,
+        "wheel_inertia_kgm2": POSITIVE, "yaw_release_speed_rpm": POSITIVE, "yaw_hold_speed_rpm": NON_NEGATIVE,
+    }
 
     def __post_init__(self):
         s = self._section
-        for name in ("wheel_kp", "kp", "momentum_gain_per_s"):
-            check_positive(s, name, getattr(self, name), "a gain >= 0", zero_ok=True)
-        for name in ("wheel_kd", "kd", "max_slew_rate_rad_s"):
-            check_positive(s, name, getattr(self, name), "a value > 0")
-        if self.wheel_inertia_kgm2 is not None:
-            check_positive(s, "wheel_inertia_kgm2", self.wheel_inertia_kgm2, "a moment > 0 kg m^2")
-        check_positive(s, "yaw_release_speed_rpm", self.yaw_release_speed_rpm, "a speed > 0 rpm")
-        if not 0.0 <= self.yaw_hold_speed_rpm <= self.yaw_release_speed_rpm:
-            reject(s, "yaw_hold_speed_rpm", self.yaw_hold_speed_rpm,
-                   f"a speed in [0, yaw_release_speed_rpm = {self.yaw_release_speed_rpm:g}] rpm")
+        check_bounds(self, s)
+        if not self.yaw_hold_speed_rpm <= self.yaw_release_speed_rpm:
+            named, other = changed_first(self, ("yaw_hold_speed_rpm", "yaw_release_speed_rpm"))
+            reject(s, named, getattr(self, named), "yaw_hold_speed_rpm <= yaw_release_speed_rpm "
+                   f"({other} = {getattr(self, other)!r})")
         store_floats(self, ("wheel_kp", "wheel_kd", "kp", "kd", "momentum_gain_per_s", "max_slew_rate_rad_s",
                             "wheel_inertia_kgm2", "yaw_release_speed_rpm", "yaw_hold_speed_rpm"))
 

@@ -15,7 +15,9 @@ from typing import ClassVar
 import numpy as np
 
 from controllers.base import RAD_S_PER_RPM, ActuatorCommand, Navigation
-from controllers.checks import check_positive, is_real, reject, store_floats, xyz
+from controllers.checks import (
+    NON_NEGATIVE, POSITIVE, Bound, check_bounds, is_real, non_negative, positive, reject, store_floats, xyz,
+)
 
 #: Spin-up and spin-down profiles of ``SpinControl`` and ``DespinControl``
 #: (``spin.profile``, ``despin.profile``).
@@ -42,19 +44,18 @@ class _RateGains:
     k2: float  # [N m s] magnetorquers
 
     _section: ClassVar[str] = ""
+    # k2 = 0 leaves the transverse rates undamped, a legitimate choice; inertia_xx_kgm2 = 0: no feed-forward.
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "k1": positive("N m s"), "k2": non_negative("N m s"),
+        "tangential_to_centrifugal": positive(why="of tangential to centrifugal acceleration"),
+        "inertia_xx_kgm2": non_negative(why="0 for no feed-forward"),
+    }
 
     def __post_init__(self):
-        check_positive(self._section, "k1", self.k1, "a gain > 0 N m s")
-        # k2 = 0 leaves the transverse rates undamped, a legitimate choice.
-        check_positive(self._section, "k2", self.k2, "a gain >= 0 N m s", zero_ok=True)
+        check_bounds(self, self._section)
         if not (isinstance(self.profile, str) and self.profile in SPIN_PROFILES):
             reject(self._section, "profile", self.profile,
                     "'step' (the paper's step command) or 'ramp' (rate limited for the loose bed)")
-        check_positive(self._section, "tangential_to_centrifugal", self.tangential_to_centrifugal,
-                        "a ratio > 0 of tangential to centrifugal acceleration")
-        if self.inertia_xx_kgm2 is not None:
-            check_positive(self._section, "inertia_xx_kgm2", self.inertia_xx_kgm2,
-                            "a moment >= 0 kg m^2, 0 for no feed-forward", zero_ok=True)
         store_floats(self, ("k1", "k2", "tangential_to_centrifugal", "inertia_xx_kgm2"))
 
 
@@ -122,11 +123,12 @@ class SpinGains(_RateGains):
     inertia_xx_kgm2: float | None = None
 
     _section: ClassVar[str] = "spin"
+    # The target's own rule joins it to the top rate (below).
+    BOUNDS: ClassVar[dict[str, Bound]] = {**_RateGains.BOUNDS, "max_spin_rate_rpm": POSITIVE,
+                                          "spin_rate_rpm": NON_NEGATIVE}
 
     def __post_init__(self):
         super().__post_init__()
-        check_positive(self._section, "max_spin_rate_rpm", self.max_spin_rate_rpm,
-                        "a rate > 0 rpm")
         s = self.spin_rate_rpm
         if not (is_real(s) and (s == 0.0 or _MIN_SPIN_RATE_RPM <= s <= self.max_spin_rate_rpm)):
             reject(self._section, "spin_rate_rpm", s,

@@ -116,7 +116,7 @@ def test_the_mode_manager_takes_the_spin_target_and_the_flight_wheel_limit():
 @pytest.mark.parametrize("override, start", [
     ("flight.altitude_km=50", "flight.altitude_km = 50.0 is not allowed: expected a number in (100, 1.5e+06] km"),
     ("flight.altitude_km=nan", "flight.altitude_km = nan is not allowed"),
-    ("flight.inclination_deg=-1", "flight.inclination_deg = -1.0 is not allowed: expected an inclination"),
+    ("flight.inclination_deg=-1", "flight.inclination_deg = -1.0 is not allowed: expected a number in [0, 170.789] deg"),
     ("flight.inclination_deg=175", "flight.inclination_deg = 175.0 is not allowed"),
     ("flight.j_min_kgm2=0", "flight.j_min_kgm2 = 0.0 is not allowed: expected a number in [1e-06, 100] kg m^2"),
     ("flight.j_xx_kgm2=-0.035", "flight.j_xx_kgm2 = -0.035 is not allowed"),
@@ -125,7 +125,7 @@ def test_the_mode_manager_takes_the_spin_target_and_the_flight_wheel_limit():
     ('flight.j_min_kgm2="big"', "flight.j_min_kgm2 = 'big' is not allowed: expected a finite number"),
     ("flight.mu_m3_s2=4e14", "unknown key flight.mu_m3_s2: allowed keys of [flight] are"),
     ("spin.spin_rate_rpm=0", "spin.spin_rate_rpm = 0.0 is not allowed: expected a spin target > 0 rpm"),
-    ("bdot.k=-1e-5", "bdot.k = -1e-05 is not allowed: expected a gain > 0 N m s"),
+    ("bdot.k=-1e-5", "bdot.k = -1e-05 is not allowed: expected a number > 0 N m s"),
 ])
 def test_bad_flight_values_are_one_line_errors(override, start):
     with pytest.raises(ConfigError) as err:

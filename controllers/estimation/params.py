@@ -7,9 +7,10 @@ approximate: a flight computer knows its gyro's data sheet, not its gyro.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import ClassVar
 
-from controllers.checks import check_positive, is_real, reject, store_floats
+from controllers.checks import POSITIVE, Bound, changed_first, check_bounds, is_real, reject, store_floats
 
 _SECTION = "estimator"
 ESTIMATOR_TYPES = ("mekf", "truth")
@@ -76,35 +77,26 @@ class EstimatorParams:
     divergence_nis_per_dof: float = 9.0
     diverged_sigma3_rad: float = math.pi  # [rad] an attitude 3-sigma beyond this: diverged
 
+    _SIGMA: ClassVar[Bound] = Bound(_MIN_SIGMA_RAD, math.pi, why="1 sigma")
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "gyro_noise_density_rad_s_rthz": Bound(0.0, _MAX_GYRO_NOISE),
+        "gyro_rate_random_walk_rad_s2_rthz": Bound(0.0, _MAX_GYRO_NOISE),
+        "gyro_scale_sigma": Bound(0.0, 0.1), "initial_attitude_sigma_rad": Bound(0.0, math.pi),
+        "magnetometer_sigma_rad": _SIGMA, "sun_sensor_sigma_rad": _SIGMA, "star_tracker_sigma_rad": _SIGMA,
+        "fine_sigma3_rad": Bound(_MIN_SIGMA_RAD, math.pi),
+        "initial_bias_sigma_rad_s": Bound(0.0, _MAX_BIAS_RAD_S, low_open=True),
+        "period_s": POSITIVE,
+        "min_vector_angle_deg": Bound(1.0, 90.0, why="TRIAD needs 1 deg at least"),
+        "divergence_window": Bound(1, None, why="updates"),
+        "divergence_nis_per_dof": Bound(1.0, None, low_open=True, why="a consistent filter's mean is 1"),
+    }
+
     def __post_init__(self):
         if self.type not in ESTIMATOR_TYPES:
             reject(_SECTION, "type", self.type, "one of " + ", ".join(map(repr, ESTIMATOR_TYPES)))
-        for name, high in (("gyro_noise_density_rad_s_rthz", _MAX_GYRO_NOISE),
-                           ("gyro_rate_random_walk_rad_s2_rthz", _MAX_GYRO_NOISE),
-                           ("gyro_scale_sigma", 0.1), ("initial_attitude_sigma_rad", math.pi)):
-            value = getattr(self, name)
-            if not (is_real(value) and 0.0 <= value <= high):
-                reject(_SECTION, name, value, f"a value in [0, {high:g}]")
-        for name in ("magnetometer_sigma_rad", "sun_sensor_sigma_rad", "star_tracker_sigma_rad",
-                     "fine_sigma3_rad"):
-            value = getattr(self, name)
-            if not (is_real(value) and _MIN_SIGMA_RAD <= value <= math.pi):
-                reject(_SECTION, name, value, f"an angle in [{_MIN_SIGMA_RAD:g}, pi] rad")
-        if not (is_real(self.initial_bias_sigma_rad_s) and 0.0 < self.initial_bias_sigma_rad_s <= _MAX_BIAS_RAD_S):
-            reject(_SECTION, "initial_bias_sigma_rad_s", self.initial_bias_sigma_rad_s,
-                   f"a bias sigma in (0, {_MAX_BIAS_RAD_S:g}] rad/s")
-        check_positive(_SECTION, "period_s", self.period_s, "an update period > 0 s")
-        if not (is_real(self.min_vector_angle_deg) and 1.0 <= self.min_vector_angle_deg <= 90.0):
-            reject(_SECTION, "min_vector_angle_deg", self.min_vector_angle_deg,
-                   "an angle in [1, 90] deg (TRIAD needs 1 deg at least)")
-        if not (isinstance(self.divergence_window, int) and not isinstance(self.divergence_window, bool)
-                and self.divergence_window >= 1):
-            reject(_SECTION, "divergence_window", self.divergence_window, "an integer >= 1")
-        if not (is_real(self.divergence_nis_per_dof) and self.divergence_nis_per_dof > 1.0):
-            reject(_SECTION, "divergence_nis_per_dof", self.divergence_nis_per_dof,
-                   "a bound > 1 (a consistent filter's mean)")
+        check_bounds(self, _SECTION)
         if not (is_real(self.diverged_sigma3_rad) and self.fine_sigma3_rad < self.diverged_sigma3_rad):
-            reject(_SECTION, "diverged_sigma3_rad", self.diverged_sigma3_rad,
-                   "an angle > fine_sigma3_rad")
-        store_floats(self, [n for n in self.__dataclass_fields__
-                            if n not in ("type", "divergence_window")])
+            named, other = changed_first(self, ("diverged_sigma3_rad", "fine_sigma3_rad"))
+            reject(_SECTION, named, getattr(self, named), "fine_sigma3_rad < diverged_sigma3_rad "
+                   f"({other} = {getattr(self, other)!r})")
+        store_floats(self, [f.name for f in fields(self) if f.name not in ("type", "divergence_window")])
