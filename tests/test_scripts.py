@@ -74,6 +74,15 @@ def test_profile_step_profiles_the_hold_cold_and_times_first_calls():
         assert bad.returncode == 2 and named in bad.stderr.splitlines()[-1]
 
 
+def test_filter_consistency_prints_json():
+    report = json.loads(run(str(SCRIPTS / "filter_consistency.py"), "knowledge", "--seeds", "2",
+                            "--duration", "900", "--settle", "300", "--workers", "1").stdout)
+    out = report["knowledge"]
+    assert out["n_runs"] == 2 and out["band"][0] < 3.0 < out["band"][1]
+    group = next(iter(out["groups"].values()))
+    assert group["n_samples"] > 0 and len(group["attitude"]["outside_3sigma"]) == 3
+
+
 def test_repose_prints_json():
     report = json.loads(run(str(SCRIPTS / "repose.py"), "--count", "60", "--rolling", "0", "0.2", "--settle", "1",
                             "--rate", "10", "--max-tilt", "20").stdout)
