@@ -51,6 +51,15 @@ symmetrised, and reset at once (the reset below):
     (as a rotation vector), H = [I3, 0], R = sigma^2 I3.
 Reset: q_hat <- q_hat (x) exp(dtheta_hat / 2), beta_hat <- beta_hat + dbeta_hat,
 and the error state back to zero (the covariance is unchanged to first order).
+
+Optionally, three more states: the gyro's scale-factor error per body axis, s, in
+omega_meas = (I + diag(s)) omega + beta + eta_v (Markley and Crassidis section 6.4,
+the calibration filter, with its misalignments left out). The rate estimate is then
+omega_hat = (omega_meas - beta_hat) / (1 + s_hat) per axis, the attitude error rate
+gains -diag(omega_hat) ds, and so Phi13 = Phi12 diag(omega_mean), Phi33 = I, and no
+process noise on s (a constant). Reset: s_hat <- s_hat + ds_hat. A scale factor is
+observable only along an axis the body turns about: along the spin axis in the spin,
+hardly at all at the orbit rate.
 Each update returns its normalised innovation squared y^T S^-1 y, S = H P H^T + R,
 chi-square with 2 (vector) or 3 (quaternion) degrees of freedom when consistent.
 """
@@ -106,7 +115,8 @@ def _tangent_rows(h):
 
 
 class MultiplicativeEKF:
-    """Six-state MEKF (attitude error, gyro bias); equations in the module docstring.
+    """Six- or nine-state MEKF (attitude error, gyro bias, and the gyro's scale factor when
+    ``scale_factor`` is given); equations in the module docstring.
 
     Parameters
     ----------
@@ -114,19 +124,26 @@ class MultiplicativeEKF:
         Initial attitude estimate, body to ECI.
     bias_rad_s : sequence of 3 floats
         Initial bias estimate [rad/s], body axes.
-    covariance : ndarray (6, 6)
-        Initial covariance of (dtheta [rad], dbeta [rad/s]), body axes.
+    covariance : ndarray (6, 6), or (9, 9) with ``scale_factor``
+        Initial covariance of (dtheta [rad], dbeta [rad/s], ds [-]), body axes.
     gyro_noise_density_rad_s_rthz, gyro_rate_random_walk_rad_s2_rthz : float
         sigma_v and sigma_u of the gyro model.
     gyro_scale_sigma : float
-        Relative scale-factor and misalignment error s (dimensionless), see Q11.
+        Relative scale-factor and misalignment error s (dimensionless), see Q11: what
+        the state does not carry.
+    scale_factor : sequence of 3 floats or None
+        Initial estimate of the gyro's scale-factor error per body axis [-], carried as
+        three more states; None: not estimated.
     """
 
     def __init__(self, q_bi_wxyz, bias_rad_s, covariance, gyro_noise_density_rad_s_rthz: float,
-                 gyro_rate_random_walk_rad_s2_rthz: float, gyro_scale_sigma: float = 0.0):
+                 gyro_rate_random_walk_rad_s2_rthz: float, gyro_scale_sigma: float = 0.0,
+                 scale_factor=None):
         self.q_bi = qnormalize(tuple(float(v) for v in q_bi_wxyz))
         self.bias = tuple(float(v) for v in bias_rad_s)
-        self.P = np.array(covariance, dtype=float).reshape(6, 6).copy()
+        self.scale = None if scale_factor is None else tuple(float(v) for v in scale_factor)
+        n = 6 if self.scale is None else 9
+        self.P = np.array(covariance, dtype=float).reshape(n, n).copy()
         self._sv2 = float(gyro_noise_density_rad_s_rthz) ** 2
         self._su2 = float(gyro_rate_random_walk_rad_s2_rthz) ** 2
         self._scale = float(gyro_scale_sigma)
@@ -140,15 +157,23 @@ class MultiplicativeEKF:
 
     def propagate(self, omega_meas_rad_s, dt_s: float) -> None:
         """Advance the quaternion by one gyro sample: omega_meas [rad/s] (floats) held over dt_s [s]."""
-        bx, by, bz = self.bias
-        wx, wy, wz = omega_meas_rad_s
-        px, py, pz = (wx - bx) * dt_s, (wy - by) * dt_s, (wz - bz) * dt_s
+        px, py, pz = self.rate(omega_meas_rad_s)
+        px, py, pz = px * dt_s, py * dt_s, pz * dt_s
         angle = self._angle
         angle[0] += px
         angle[1] += py
         angle[2] += pz
         self._interval_s += dt_s
         self.q_bi = qnormalize(qmul(self.q_bi, quat_from_rotvec((px, py, pz))))
+
+    def rate(self, omega_meas_rad_s) -> tuple[float, float, float]:
+        """The rate estimate omega_hat [rad/s], body axes, of a gyro reading (3 floats)."""
+        bx, by, bz = self.bias
+        wx, wy, wz = omega_meas_rad_s
+        if self.scale is None:
+            return wx - bx, wy - by, wz - bz
+        sx, sy, sz = self.scale
+        return (wx - bx) / (1.0 + sx), (wy - by) / (1.0 + sy), (wz - bz) / (1.0 + sz)
 
     def propagate_covariance(self) -> None:
         """P <- Phi P Phi^T + Q_k over the samples since the last call (module docstring)."""
@@ -158,7 +183,11 @@ class MultiplicativeEKF:
         w, x, y, z = qmul(qconj(self._q_start), self.q_bi)
         mean_rate = [a / t for a in self._angle]
         phi12 = transition_bias_block(mean_rate, t)
-        # Only the attitude rows of Phi differ from I: A = [Phi11, Phi12] (3, 6), Phi11 = R(dq)^T.
+        # Only the attitude rows of Phi differ from I: A = [Phi11, Phi12 (, Phi13)] (3, n),
+        # Phi11 = R(dq)^T, Phi13 = Phi12 diag(omega_mean).
+        if self.scale is not None:
+            phi12 = [row + [row[0] * mean_rate[0], row[1] * mean_rate[1], row[2] * mean_rate[2]]
+                     for row in phi12]
         a = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)] + phi12[0],
                       [2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)] + phi12[1],
                       [2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)] + phi12[2]])
@@ -261,6 +290,8 @@ class MultiplicativeEKF:
         turned = qmul(qconj(self._q_start), self.q_bi)  # the propagation so far this interval
         self.q_bi = qnormalize(qmul(self.q_bi, quat_from_rotvec(dx[:3])))
         self.bias = (self.bias[0] + dx[3], self.bias[1] + dx[4], self.bias[2] + dx[5])
+        if self.scale is not None:
+            self.scale = (self.scale[0] + dx[6], self.scale[1] + dx[7], self.scale[2] + dx[8])
         # Re-anchor so that the next Phi11 sees the propagation alone, not the reset.
         self._q_start = qmul(self.q_bi, qconj(turned))
         self._p11 = self.P[:3, :3].tolist()
@@ -307,4 +338,10 @@ class MultiplicativeEKF:
     def sigma3(self) -> tuple[list[float], list[float]]:
         """3-sigma of the attitude error [rad] and of the bias [rad/s], body axes, 3 floats each."""
         d = [3.0 * math.sqrt(max(v, 0.0)) for v in self.P.diagonal().tolist()]
-        return d[:3], d[3:]
+        return d[:3], d[3:6]
+
+    def scale_sigma3(self) -> list[float] | None:
+        """3-sigma of the scale-factor estimate [-] per body axis, or None when not estimated."""
+        if self.scale is None:
+            return None
+        return [3.0 * math.sqrt(max(v, 0.0)) for v in self.P.diagonal().tolist()[6:]]
