@@ -96,7 +96,8 @@ STEP_FIELDS: dict[str, Field] = {
     "sun_valid": Field((), "the Sun sensor has a reading (in sunlight and in its field of view)", bool),
     "gyro_bias_rad_s": Field((3,), "true gyro bias, body axes [rad/s]"),
     "q_bi_est_wxyz": Field((4,), "estimated attitude, body to ECI"),
-    "omega_bi_est_body_rad_s": Field((3,), "estimated rate: the gyro less the estimated bias [rad/s]"),
+    "omega_bi_est_body_rad_s": Field((3,), "estimated rate: the gyro corrected by the estimated bias "
+                                            "(and scale factor, when carried) [rad/s]"),
     "gyro_bias_est_rad_s": Field((3,), "estimated gyro bias, body axes [rad/s]"),
     "attitude_sigma3_rad": Field((3,), "3-sigma attitude error the estimator claims, body axes [rad]"),
     "gyro_bias_sigma3_rad_s": Field((3,), "3-sigma bias error the estimator claims [rad/s]"),

@@ -59,9 +59,9 @@ def noisy_directions(rng, v: np.ndarray, sigma_rad: float) -> np.ndarray:
 def kinematic_truth(rng: np.random.Generator, duration_s: float, dt_s: float, omega_body_rad_s,
                     *, noise_density: float, rate_random_walk: float, bias_sigma_rad_s: float,
                     mag_sigma_rad: float, sun_sigma_rad: float, eclipse_s=None,
-                    q0: Rotation | None = None, scale_factor=None) -> Truth:
+                    q0: Rotation | None = None, sensitivity=None) -> Truth:
     """One seeded run at samples t = 0, dt, ..., duration (eclipse_s: (start, end) with no Sun;
-    scale_factor: the gyro's per-axis scale-factor error s, reading (1 + s) omega + bias + noise)."""
+    sensitivity: the gyro's sensitivity error K (3, 3), reading (I + K) omega + bias + noise)."""
     n = int(round(duration_s / dt_s)) + 1
     t = np.arange(n) * dt_s
     omega = np.asarray(omega_body_rad_s, float)
@@ -70,7 +70,7 @@ def kinematic_truth(rng: np.random.Generator, duration_s: float, dt_s: float, om
     bias0 = bias_sigma_rad_s * rng.standard_normal(3)
     walk = rate_random_walk * math.sqrt(dt_s) * rng.standard_normal((n, 3))
     bias = bias0 + np.cumsum(walk, axis=0)
-    sensed = omega if scale_factor is None else (1.0 + np.asarray(scale_factor, float)) * omega
+    sensed = omega if sensitivity is None else (np.eye(3) + np.asarray(sensitivity, float)) @ omega
     gyro = sensed + bias + noise_density / math.sqrt(dt_s) * rng.standard_normal((n, 3))
     b_ref = field_eci(t)
     mag = FIELD_T * noisy_directions(rng, rot.inv().apply(b_ref), mag_sigma_rad)
@@ -97,55 +97,61 @@ class FilterRun:
     q_bi: np.ndarray  # (N, 4) estimates
     bias_rad_s: np.ndarray  # (N, 3)
     covariance: np.ndarray  # (N, n, n): n = 6, or 9 with the scale factor
-    scale: np.ndarray | None = None  # (N, 3) scale-factor estimates, when carried
-    scale_true: np.ndarray | None = None  # (3,) the drawn truth
+    sensitivity: np.ndarray | None = None  # (N, 9) estimates of K row by row, when carried
+    sensitivity_true: np.ndarray | None = None  # (9,) the drawn truth
 
     def errors(self) -> np.ndarray:
-        """(N, n): attitude error dtheta [rad], bias error [rad/s] (and scale-factor error),
+        """(N, n): attitude error dtheta [rad], bias error [rad/s] (and the sensitivity's error),
         truth less estimate."""
         parts = [attitude_error_body(self.q_bi, self.truth.q_bi), self.truth.bias_rad_s - self.bias_rad_s]
-        if self.scale is not None:
-            parts.append(self.scale_true[None, :] - self.scale)
+        if self.sensitivity is not None:
+            parts.append(self.sensitivity_true[None, :] - self.sensitivity)
         return np.concatenate(parts, axis=1)
 
     def nees(self) -> np.ndarray:
-        """(N,) normalised estimation error squared, e^T P^-1 e (6 or 9 dof)."""
+        """(N,) normalised estimation error squared, e^T P^-1 e (6 or 15 dof)."""
         e = self.errors()
         return np.einsum("ni,ni->n", e, np.linalg.solve(self.covariance, e[..., None])[..., 0])
 
 
 def run_mekf(seed: int, omega_body_rad_s, params, *, duration_s: float, attitude_sigma0_rad: float,
-             eclipse_s=None, scale_sigma: float | None = None, carry_scale: bool = True) -> FilterRun:
+             eclipse_s=None, scale_sigma: float = 0.0, misalignment_sigma_rad: float = 0.0,
+             carry_sensitivity: bool = True) -> FilterRun:
     """The MEKF alone at 1 Hz on a kinematic truth, its initial error drawn from its P0.
 
     Each step propagates on the previous gyro sample (the discrete model whose process
     noise is Q_k exactly), then updates on the Sun (when valid) and the field.
-    ``scale_sigma``: the gyro's scale-factor error is drawn with this 1 sigma per axis and
-    the filter carries it (nine states), from an estimate of zero with that sigma, unless
-    ``carry_scale`` is false (six states, as before, on that truth).
+    ``scale_sigma``, ``misalignment_sigma_rad``: the gyro's sensitivity error K is drawn with
+    these 1 sigmas on and off its diagonal, and the filter carries it (fifteen states) from
+    an estimate of zero with those sigmas, unless ``carry_sensitivity`` is false (six states,
+    as before, on that truth). Both 0: a perfect gyro, six states.
     """
+    from controllers.estimation.mekf import sensitivity_prior
     from controllers.estimation import MultiplicativeEKF
 
     rng = np.random.default_rng(seed)
-    scale_true = None if scale_sigma is None else scale_sigma * np.random.default_rng([seed, 9]).standard_normal(3)
+    drawn = scale_sigma > 0.0 or misalignment_sigma_rad > 0.0
+    prior = sensitivity_prior(scale_sigma, misalignment_sigma_rad)
+    k_true = np.sqrt(prior) * np.random.default_rng([seed, 9]).standard_normal(9) if drawn else None
     truth = kinematic_truth(
         rng, duration_s, 1.0, omega_body_rad_s, noise_density=params.gyro_noise_density_rad_s_rthz,
         rate_random_walk=params.gyro_rate_random_walk_rad_s2_rthz,
         bias_sigma_rad_s=params.initial_bias_sigma_rad_s, mag_sigma_rad=params.magnetometer_sigma_rad,
-        sun_sigma_rad=params.sun_sensor_sigma_rad, eclipse_s=eclipse_s, scale_factor=scale_true)
-    carried = scale_sigma is not None and carry_scale
+        sun_sigma_rad=params.sun_sensor_sigma_rad, eclipse_s=eclipse_s,
+        sensitivity=None if k_true is None else k_true.reshape(3, 3))
+    carried = drawn and carry_sensitivity
     p0 = np.diag([attitude_sigma0_rad ** 2] * 3 + [params.initial_bias_sigma_rad_s ** 2] * 3
-                 + ([scale_sigma ** 2] * 3 if carried else []))
+                 + (prior if carried else []))
     dtheta0 = attitude_sigma0_rad * rng.standard_normal(3)
     q_true0 = Rotation.from_quat(np.r_[truth.q_bi[0, 1:], truth.q_bi[0, :1]])
     q0 = wxyz(q_true0 * Rotation.from_rotvec(-dtheta0))  # q_true = q_hat exp(dtheta / 2)
     f = MultiplicativeEKF(q0, (0.0, 0.0, 0.0), p0, params.gyro_noise_density_rad_s_rthz,
                           params.gyro_rate_random_walk_rad_s2_rthz, params.gyro_scale_sigma,
-                          scale_factor=(0.0, 0.0, 0.0) if carried else None)
+                          sensitivity=(0.0,) * 9 if carried else None)
     n = len(truth.t_s)
     m = len(p0)
     q_est, b_est, cov = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, m, m))
-    s_est = np.empty((n, 3)) if carried else None
+    s_est = np.empty((n, 9)) if carried else None
     gyro, mag, bref = truth.gyro_rad_s.tolist(), truth.mag_body_t.tolist(), truth.b_ref_eci_t.tolist()
     sun, sref, valid = truth.sun_body.tolist(), truth.sun_ref_eci.tolist(), truth.sun_valid.tolist()
     for k in range(n):
@@ -158,11 +164,11 @@ def run_mekf(seed: int, omega_body_rad_s, params, *, duration_s: float, attitude
             f.update(vectors)
         q_est[k], b_est[k], cov[k] = f.q_bi, f.bias, f.P
         if s_est is not None:
-            s_est[k] = f.scale
+            s_est[k] = f.sensitivity
     # The filter's bias at step k is that of the sample it propagated last.
     shifted = Truth(**{**truth.__dict__, "bias_rad_s": np.vstack([truth.bias_rad_s[:1],
                                                                   truth.bias_rad_s[:-1]])})
-    return FilterRun(shifted, q_est, b_est, cov, s_est, scale_true)
+    return FilterRun(shifted, q_est, b_est, cov, s_est, k_true)
 
 
 def readings_at(truth: Truth, k: int, q_star=None):

@@ -34,7 +34,7 @@ import numpy as np
 
 from controllers.base import AD_COARSE, AD_DIVERGED, AD_FINE, AD_NONE, Navigation, SensorReadings
 from controllers.checks import check_positive
-from controllers.estimation.mekf import MultiplicativeEKF
+from controllers.estimation.mekf import MultiplicativeEKF, sensitivity_prior
 from controllers.estimation.params import EstimatorParams
 from controllers.estimation.wahba import quest, quest_covariance
 
@@ -143,11 +143,15 @@ class AttitudeDetermination:
         r = np.array((sun_r, mag_r))
         sig = (p.sun_sensor_sigma_rad, p.magnetometer_sigma_rad)
         q = quest(b, r, (sig[0] ** -2, sig[1] ** -2))
-        cov = np.zeros((6, 6))
+        carried = p.gyro_scale_factor_sigma > 0.0 or p.gyro_misalignment_sigma_rad > 0.0
+        cov = np.zeros((15, 15) if carried else (6, 6))
         cov[:3, :3] = quest_covariance(b, sig) + p.initial_attitude_sigma_rad ** 2 * np.eye(3)
-        cov[3:, 3:] = p.initial_bias_sigma_rad_s ** 2 * np.eye(3)
+        cov[3:6, 3:6] = p.initial_bias_sigma_rad_s ** 2 * np.eye(3)
+        if carried:
+            cov[6:, 6:] = np.diag(sensitivity_prior(p.gyro_scale_factor_sigma, p.gyro_misalignment_sigma_rad))
         self.filter = MultiplicativeEKF(q, (0.0, 0.0, 0.0), cov, p.gyro_noise_density_rad_s_rthz,
-                                        p.gyro_rate_random_walk_rad_s2_rthz, p.gyro_scale_sigma)
+                                        p.gyro_rate_random_walk_rad_s2_rthz, p.gyro_scale_sigma,
+                                        sensitivity=(0.0,) * 9 if carried else None)
         self._count = 0
         self._assess()
 
@@ -204,6 +208,7 @@ class AttitudeDetermination:
             self.status = AD_DIVERGED
             if not finite:  # keep the outputs finite: the estimate is flagged, not NaN
                 f.q_bi, f.bias = _IDENTITY, (0.0, 0.0, 0.0)
+                f.sensitivity = None if f.sensitivity is None else (0.0,) * 9
                 self._att_sigma3 = self._none_sigma3
                 self._bias_sigma3 = self._none_bias_sigma3
                 self._bias = _frozen((0.0, 0.0, 0.0))
@@ -220,9 +225,9 @@ class AttitudeDetermination:
     def _navigation(self, readings, gyro, q_oi_wxyz, omega_oi_eci_rad_s) -> Navigation:
         f = self.filter
         if f is None:
-            q, bias = _IDENTITY, (0.0, 0.0, 0.0)
+            q, rate = _IDENTITY, gyro
         else:
-            q, bias = f.q_bi, f.bias
+            q, rate = f.q_bi, f.rate(gyro)
         # q_bo = conj(q_oi) q_bi and omega_oi in body axes = R(q_bi)^T omega_oi_eci, inline:
         # this runs every control step.
         ow, ox, oy, oz = q_oi_wxyz.tolist()
@@ -235,7 +240,7 @@ class AttitudeDetermination:
         tx, ty, tz = 2.0 * (z * vy - y * vz), 2.0 * (x * vz - z * vx), 2.0 * (y * vx - x * vy)
         return Navigation(
             readings.t_s,
-            np.array((gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])),
+            np.array(rate),
             readings.b_body_t, readings.sun_body, readings.sun_valid, readings.wheel_speed_rad_s,
             np.array(bo),
             np.array((vx + w * tx - y * tz + z * ty, vy + w * ty - z * tx + x * tz,

@@ -52,14 +52,15 @@ symmetrised, and reset at once (the reset below):
 Reset: q_hat <- q_hat (x) exp(dtheta_hat / 2), beta_hat <- beta_hat + dbeta_hat,
 and the error state back to zero (the covariance is unchanged to first order).
 
-Optionally, three more states: the gyro's scale-factor error per body axis, s, in
-omega_meas = (I + diag(s)) omega + beta + eta_v (Markley and Crassidis section 6.4,
-the calibration filter, with its misalignments left out). The rate estimate is then
-omega_hat = (omega_meas - beta_hat) / (1 + s_hat) per axis, the attitude error rate
-gains -diag(omega_hat) ds, and so Phi13 = Phi12 diag(omega_mean), Phi33 = I, and no
-process noise on s (a constant). Reset: s_hat <- s_hat + ds_hat. A scale factor is
-observable only along an axis the body turns about: along the spin axis in the spin,
-hardly at all at the orbit rate.
+Optionally, nine more states: the gyro's sensitivity error K (3, 3), its diagonal the
+scale-factor errors and its off-diagonal terms the misalignments, k = vec(K) row by row,
+in omega_meas = (I + K) omega + beta + eta_v (Markley and Crassidis section 6.4, the
+calibration filter). The rate estimate is omega_hat = (I + K_hat)^-1 (omega_meas -
+beta_hat); to first order the attitude error rate gains -dK omega_hat = -W(omega_hat) dk,
+W(w)[i, 3 i + j] = w_j, and so Phi13 = Phi12 W(omega_mean), Phi33 = I, with no process
+noise on k (a constant). Reset: k_hat <- k_hat + dk_hat. Column j of K is observable
+only while the body turns about axis j: in the spin, the spin axis's column (its scale
+factor and how much of the spin the other two axes read); at the orbit rate, hardly any.
 Each update returns its normalised innovation squared y^T S^-1 y, S = H P H^T + R,
 chi-square with 2 (vector) or 3 (quaternion) degrees of freedom when consistent.
 """
@@ -97,6 +98,12 @@ def transition_bias_block(omega_rad_s, period_s: float) -> list[list[float]]:
             [-c1 * y - c2 * x * z, c1 * x - c2 * y * z, -t - c2 * (z * z - w2)]]
 
 
+def sensitivity_prior(scale_sigma: float, misalignment_sigma_rad: float) -> list[float]:
+    """The variances of K's nine elements, row by row: scale factors on the diagonal,
+    misalignments off it (1 sigma each)."""
+    return [(scale_sigma if i % 4 == 0 else misalignment_sigma_rad) ** 2 for i in range(9)]
+
+
 def _tangent_rows(h):
     """Rows -e2, e1 of H for a unit predicted vector h, (e1, e2, h) right-handed."""
     hx, hy, hz = h
@@ -115,8 +122,8 @@ def _tangent_rows(h):
 
 
 class MultiplicativeEKF:
-    """Six- or nine-state MEKF (attitude error, gyro bias, and the gyro's scale factor when
-    ``scale_factor`` is given); equations in the module docstring.
+    """Six- or fifteen-state MEKF (attitude error, gyro bias, and the gyro's sensitivity error
+    when ``sensitivity`` is given); equations in the module docstring.
 
     Parameters
     ----------
@@ -124,25 +131,26 @@ class MultiplicativeEKF:
         Initial attitude estimate, body to ECI.
     bias_rad_s : sequence of 3 floats
         Initial bias estimate [rad/s], body axes.
-    covariance : ndarray (6, 6), or (9, 9) with ``scale_factor``
-        Initial covariance of (dtheta [rad], dbeta [rad/s], ds [-]), body axes.
+    covariance : ndarray (6, 6), or (15, 15) with ``sensitivity``
+        Initial covariance of (dtheta [rad], dbeta [rad/s], dk [-]), body axes.
     gyro_noise_density_rad_s_rthz, gyro_rate_random_walk_rad_s2_rthz : float
         sigma_v and sigma_u of the gyro model.
     gyro_scale_sigma : float
         Relative scale-factor and misalignment error s (dimensionless), see Q11: what
         the state does not carry.
-    scale_factor : sequence of 3 floats or None
-        Initial estimate of the gyro's scale-factor error per body axis [-], carried as
-        three more states; None: not estimated.
+    sensitivity : sequence of 9 floats or None
+        Initial estimate of the gyro's sensitivity error K [-], row by row (scale factors
+        on the diagonal, misalignments off it), carried as nine more states; None: not
+        estimated.
     """
 
     def __init__(self, q_bi_wxyz, bias_rad_s, covariance, gyro_noise_density_rad_s_rthz: float,
                  gyro_rate_random_walk_rad_s2_rthz: float, gyro_scale_sigma: float = 0.0,
-                 scale_factor=None):
+                 sensitivity=None):
         self.q_bi = qnormalize(tuple(float(v) for v in q_bi_wxyz))
         self.bias = tuple(float(v) for v in bias_rad_s)
-        self.scale = None if scale_factor is None else tuple(float(v) for v in scale_factor)
-        n = 6 if self.scale is None else 9
+        self.sensitivity = None if sensitivity is None else tuple(float(v) for v in sensitivity)
+        n = 6 if self.sensitivity is None else 15
         self.P = np.array(covariance, dtype=float).reshape(n, n).copy()
         self._sv2 = float(gyro_noise_density_rad_s_rthz) ** 2
         self._su2 = float(gyro_rate_random_walk_rad_s2_rthz) ** 2
@@ -170,10 +178,17 @@ class MultiplicativeEKF:
         """The rate estimate omega_hat [rad/s], body axes, of a gyro reading (3 floats)."""
         bx, by, bz = self.bias
         wx, wy, wz = omega_meas_rad_s
-        if self.scale is None:
+        if self.sensitivity is None:
             return wx - bx, wy - by, wz - bz
-        sx, sy, sz = self.scale
-        return (wx - bx) / (1.0 + sx), (wy - by) / (1.0 + sy), (wz - bz) / (1.0 + sz)
+        # (I + K)^-1 (omega_meas - beta) by the adjugate, on floats
+        k0, k1, k2, k3, k4, k5, k6, k7, k8 = self.sensitivity
+        a, b, c, d, e, f, g, h, i = 1.0 + k0, k1, k2, k3, 1.0 + k4, k5, k6, k7, 1.0 + k8
+        ux, uy, uz = wx - bx, wy - by, wz - bz
+        co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
+        r = 1.0 / (a * co0 + b * co1 + c * co2)
+        return ((co0 * ux + (c * h - b * i) * uy + (b * f - c * e) * uz) * r,
+                (co1 * ux + (a * i - c * g) * uy + (c * d - a * f) * uz) * r,
+                (co2 * ux + (b * g - a * h) * uy + (a * e - b * d) * uz) * r)
 
     def propagate_covariance(self) -> None:
         """P <- Phi P Phi^T + Q_k over the samples since the last call (module docstring)."""
@@ -184,10 +199,9 @@ class MultiplicativeEKF:
         mean_rate = [a / t for a in self._angle]
         phi12 = transition_bias_block(mean_rate, t)
         # Only the attitude rows of Phi differ from I: A = [Phi11, Phi12 (, Phi13)] (3, n),
-        # Phi11 = R(dq)^T, Phi13 = Phi12 diag(omega_mean).
-        if self.scale is not None:
-            phi12 = [row + [row[0] * mean_rate[0], row[1] * mean_rate[1], row[2] * mean_rate[2]]
-                     for row in phi12]
+        # Phi11 = R(dq)^T, Phi13 = Phi12 W(omega_mean).
+        if self.sensitivity is not None:
+            phi12 = [row + [row[i] * w for i in range(3) for w in mean_rate] for row in phi12]
         a = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)] + phi12[0],
                       [2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)] + phi12[1],
                       [2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)] + phi12[2]])
@@ -290,8 +304,8 @@ class MultiplicativeEKF:
         turned = qmul(qconj(self._q_start), self.q_bi)  # the propagation so far this interval
         self.q_bi = qnormalize(qmul(self.q_bi, quat_from_rotvec(dx[:3])))
         self.bias = (self.bias[0] + dx[3], self.bias[1] + dx[4], self.bias[2] + dx[5])
-        if self.scale is not None:
-            self.scale = (self.scale[0] + dx[6], self.scale[1] + dx[7], self.scale[2] + dx[8])
+        if self.sensitivity is not None:
+            self.sensitivity = tuple(k + d for k, d in zip(self.sensitivity, dx[6:]))
         # Re-anchor so that the next Phi11 sees the propagation alone, not the reset.
         self._q_start = qmul(self.q_bi, qconj(turned))
         self._p11 = self.P[:3, :3].tolist()
@@ -340,8 +354,8 @@ class MultiplicativeEKF:
         d = [3.0 * math.sqrt(max(v, 0.0)) for v in self.P.diagonal().tolist()]
         return d[:3], d[3:6]
 
-    def scale_sigma3(self) -> list[float] | None:
-        """3-sigma of the scale-factor estimate [-] per body axis, or None when not estimated."""
-        if self.scale is None:
+    def sensitivity_sigma3(self) -> list[float] | None:
+        """3-sigma of the sensitivity estimate [-], 9 floats row by row, or None when not estimated."""
+        if self.sensitivity is None:
             return None
         return [3.0 * math.sqrt(max(v, 0.0)) for v in self.P.diagonal().tolist()[6:]]

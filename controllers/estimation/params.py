@@ -60,6 +60,13 @@ class EstimatorParams:
     # 35 rpm tumble that is 0.026 rad a second, which the filter must not mistake
     # for a divergence.
     gyro_scale_sigma: float = 7e-3
+    # The gyro's sensitivity error K (scale factors and misalignments) carried in the state
+    # when either prior is > 0: the 1 sigma the filter starts from, per diagonal element [-]
+    # and per off-diagonal one [rad]. The ADIS16460's +-1 % and +-1 deg read as 3 sigma give
+    # 3.3e-3 and 5.8e-3. A column of K is observable only while the body turns about its
+    # axis: the spin axis's in the spin. 0 and 0: not carried.
+    gyro_scale_factor_sigma: float = 0.0
+    gyro_misalignment_sigma_rad: float = 0.0
     magnetometer_sigma_rad: float = math.radians(2.0)  # [rad] per axis across the field
     # [rad] per axis across the line of sight: the coarse Sun sensors' 3 deg
     sun_sensor_sigma_rad: float = math.radians(3.0)
@@ -81,7 +88,9 @@ class EstimatorParams:
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "gyro_noise_density_rad_s_rthz": Bound(0.0, _MAX_GYRO_NOISE),
         "gyro_rate_random_walk_rad_s2_rthz": Bound(0.0, _MAX_GYRO_NOISE),
-        "gyro_scale_sigma": Bound(0.0, 0.1), "initial_attitude_sigma_rad": Bound(0.0, math.pi),
+        "gyro_scale_sigma": Bound(0.0, 0.1), "gyro_scale_factor_sigma": Bound(0.0, 0.1, why="0: not estimated"),
+        "gyro_misalignment_sigma_rad": Bound(0.0, 0.1, why="0: not estimated"),
+        "initial_attitude_sigma_rad": Bound(0.0, math.pi),
         "magnetometer_sigma_rad": _SIGMA, "sun_sensor_sigma_rad": _SIGMA, "star_tracker_sigma_rad": _SIGMA,
         "fine_sigma3_rad": Bound(_MIN_SIGMA_RAD, math.pi),
         "initial_bias_sigma_rad_s": Bound(0.0, _MAX_BIAS_RAD_S, low_open=True),
