@@ -35,6 +35,7 @@ from controllers.base import AD_COARSE, AD_FINE
 QUANTITIES = {  # name: (error record, reported 3-sigma record)
     "attitude": ("attitude_error_body_rad", "attitude_sigma3_rad"),
     "gyro_bias": ("gyro_bias_error_rad_s", "gyro_bias_sigma3_rad_s"),
+    "rate": ("rate_error_body_rad_s", "rate_sigma3_rad_s"),
 }
 PHASES = ("nominal", "spin")
 BAND = 0.95  # two-sided probability of the NEES band

@@ -101,6 +101,8 @@ STEP_FIELDS: dict[str, Field] = {
     "gyro_bias_est_rad_s": Field((3,), "estimated gyro bias, body axes [rad/s]"),
     "attitude_sigma3_rad": Field((3,), "3-sigma attitude error the estimator claims, body axes [rad]"),
     "gyro_bias_sigma3_rad_s": Field((3,), "3-sigma bias error the estimator claims [rad/s]"),
+    "rate_sigma3_rad_s": Field((3,), "3-sigma rate error the estimator claims, body axes [rad/s]; 0 when "
+                                     "it gives none"),
     "ad_status": Field((), "attitude determination's status", np.int8, AD_STATUS_NAMES),
     "com_body_m": Field((3,), "system centre of mass, body axes from the bus origin [m]"),
     "inertia_body_kgm2": Field((3, 3), "system inertia about its centre of mass, body axes [kg m^2]"),

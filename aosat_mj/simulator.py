@@ -520,6 +520,7 @@ class Simulator:
         rec["gyro_bias_est_rad_s"][i] = nav.bias_rad_s
         rec["attitude_sigma3_rad"][i] = nav.attitude_sigma3_rad
         rec["gyro_bias_sigma3_rad_s"][i] = nav.bias_sigma3_rad_s
+        rec["rate_sigma3_rad_s"][i] = nav.rate_sigma3_rad_s if nav.rate_sigma3_rad_s is not None else ZERO3
         rec["ad_status"][i] = nav.status
         rec["r_eci_m"][i] = s.r_eci
         if not self._rigid:  # its ledger in blocks (a rigid one's after the run, RigidLedger.records)

@@ -48,14 +48,15 @@ class Navigation(NamedTuple):
     """What the laws and the mode manager act on: the readings and the attitude estimate.
 
     The first six fields are the sensors' (``SensorReadings``), except that
-    ``omega_body_rad_s`` is the gyro less the estimated bias. The attitude is
+    ``omega_body_rad_s`` is the gyro corrected by the estimate (its bias, and its
+    sensitivity when the filter carries it). The attitude is
     the attitude determination's estimate, and the orbit frame O and its rate
     are the flight software's own ephemeris: nothing here is the truth.
     Vectors are (3,) arrays in body axes B; quaternions scalar-first.
     """
 
     t_s: float  # [s]
-    omega_body_rad_s: np.ndarray  # [rad/s] omega_BI in B: the gyro less the estimated bias
+    omega_body_rad_s: np.ndarray  # [rad/s] omega_BI in B: the gyro corrected by the estimate
     b_body_t: np.ndarray  # [T] the magnetometer, cleaned of the coils' field where the software does so
     sun_body: np.ndarray  # unit Sun direction in B; NaN when not valid
     sun_valid: bool
@@ -67,6 +68,7 @@ class Navigation(NamedTuple):
     attitude_sigma3_rad: np.ndarray  # [rad] 3-sigma attitude error about body x, y, z
     bias_sigma3_rad_s: np.ndarray  # [rad/s] 3-sigma of the bias estimate
     status: int = AD_FINE  # AD_NONE, AD_COARSE, AD_FINE or AD_DIVERGED
+    rate_sigma3_rad_s: np.ndarray | None = None  # [rad/s] 3-sigma of omega_body_rad_s; None: not given
 
     @property
     def omega_bo_body_rad_s(self) -> np.ndarray:

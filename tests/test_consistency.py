@@ -35,7 +35,8 @@ def _runs(scale: float = 1.0, offset_sigma=(0.0, 0.0, 0.0), seed: int = 0) -> li
         e = (rng.standard_normal((N_SAMPLES, 3)) * scale + np.asarray(offset_sigma)) * sigma
         runs.append({"t_s": t, "mode": mode, "ad_status": status, "eclipse": eclipse,
                      "attitude_error_body_rad": e, "attitude_sigma3_rad": np.array(3.0 * sigma),
-                     "gyro_bias_error_rad_s": e * 1e-3, "gyro_bias_sigma3_rad_s": np.array(3e-3 * sigma)})
+                     "gyro_bias_error_rad_s": e * 1e-3, "gyro_bias_sigma3_rad_s": np.array(3e-3 * sigma),
+                     "rate_error_body_rad_s": e * 1e-2, "rate_sigma3_rad_s": np.array(3e-2 * sigma)})
     return runs
 
 
@@ -49,7 +50,7 @@ def test_a_consistent_filter_is_inside_the_band():
     out = consistency(_runs(), MODES, settle_s=50.0)
     assert set(out["groups"]) == {"nominal_sun", "nominal_eclipse", "spin_sun", "spin_eclipse"}
     for group in out["groups"].values():
-        for quantity in ("attitude", "gyro_bias"):
+        for quantity in ("attitude", "gyro_bias", "rate"):
             q = group[quantity]
             # The run-averaged NEES of ~900-1700 times: mean 3 within 4 standard errors
             # (each sample's sd is sqrt(6 / 20)); inside the band 95 % +- 4 binomial sd.

@@ -225,8 +225,8 @@ def test_same_seed_same_run_bit_for_bit():
 
 # What a seed draws: the sensors' readings and the estimate made from them.
 SEEDED_RECORDS = {"b_meas_body_t", "sun_valid", "gyro_bias_rad_s", "q_bi_est_wxyz", "omega_bi_est_body_rad_s",
-                  "gyro_bias_est_rad_s", "attitude_sigma3_rad", "gyro_bias_sigma3_rad_s", "ad_status",
-                  "attitude_error_body_rad", "attitude_error_rad", "rate_error_body_rad_s",
+                  "gyro_bias_est_rad_s", "attitude_sigma3_rad", "gyro_bias_sigma3_rad_s", "rate_sigma3_rad_s",
+                  "ad_status", "attitude_error_body_rad", "attitude_error_rad", "rate_error_body_rad_s",
                   "gyro_bias_error_rad_s"}
 
 

@@ -125,6 +125,14 @@ class AttitudeDetermination:
         self._t_prev = t
         return self._navigation(readings, gyro, q_oi_wxyz, omega_oi_eci_rad_s)
 
+    def _rate_sigma3(self, f, rate) -> np.ndarray:
+        """The rate estimate's 3-sigma: the filter's, or before it the prior bias and the noise."""
+        p = self.params
+        if f is None or self.status == AD_DIVERGED:
+            white = p.gyro_noise_density_rad_s_rthz ** 2 / self.control_period_s
+            return np.full(3, 3.0 * math.sqrt(p.initial_bias_sigma_rad_s ** 2 + white))
+        return np.array(f.rate_sigma3(rate, self.control_period_s))
+
     # ------------------------------------------------------------ initialisation
 
     def _try_initialise(self, readings, b_ref_eci_t, sun_ref_eci, mag_valid) -> None:
@@ -245,7 +253,8 @@ class AttitudeDetermination:
             np.array(bo),
             np.array((vx + w * tx - y * tz + z * ty, vy + w * ty - z * tx + x * tz,
                       vz + w * tz - x * ty + y * tx)),
-            np.array(q), self._bias, self._attitude_sigma3(f), self._bias_sigma3, self.status)
+            np.array(q), self._bias, self._attitude_sigma3(f), self._bias_sigma3, self.status,
+            self._rate_sigma3(f, rate))
 
     def _attitude_sigma3(self, f) -> np.ndarray:
         """The attitude 3-sigma about the current body axes (turned since the last update)."""

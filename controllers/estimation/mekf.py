@@ -354,6 +354,22 @@ class MultiplicativeEKF:
         d = [3.0 * math.sqrt(max(v, 0.0)) for v in self.P.diagonal().tolist()]
         return d[:3], d[3:6]
 
+    def rate_sigma3(self, omega_hat_rad_s, sample_period_s: float) -> tuple[float, float, float]:
+        """3-sigma [rad/s] per body axis of the rate estimate omega_hat (3 floats) of one gyro
+        sample of ``sample_period_s`` [s]: its error -(dbeta + W(omega_hat) dk + eta_v) has the
+        covariance of the bias (and the sensitivity) plus the white noise sigma_v^2 / T."""
+        white = self._sv2 / sample_period_s
+        p = self.P
+        if self.sensitivity is None:
+            var = p.diagonal()[3:6].tolist()
+        else:
+            g = np.zeros((3, 12))
+            for i in range(3):
+                g[i, i] = 1.0
+                g[i, 3 + 3 * i:6 + 3 * i] = omega_hat_rad_s
+            var = np.einsum("ij,ij->i", matmul(g, p[3:, 3:]), g).tolist()
+        return tuple(3.0 * math.sqrt(max(v, 0.0) + white) for v in var)
+
     def sensitivity_sigma3(self) -> list[float] | None:
         """3-sigma of the sensitivity estimate [-], 9 floats row by row, or None when not estimated."""
         if self.sensitivity is None:
