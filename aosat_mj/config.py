@@ -93,7 +93,8 @@ class OrbitSection:
         if not (self.eccentricity == 0.0 or self.eccentricity < e_max):
             if changed_first(self, ("eccentricity", "altitude_km"))[0] == "altitude_km":
                 _require(False, "orbit.altitude_km", self.altitude_km,
-                         f"an altitude that puts the perigee above 100 km at orbit.eccentricity = {self.eccentricity:g}")
+                         "an altitude that puts the perigee above 100 km at orbit.eccentricity = "
+                         f"{self.eccentricity:g}")
             _require(False, "orbit.eccentricity", self.eccentricity,
                      f"a value < {e_max:.6g}, so that with orbit.altitude_km = {self.altitude_km:g} the perigee "
                      "is above 100 km")

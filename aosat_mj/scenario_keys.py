@@ -93,11 +93,12 @@ def markdown() -> str:
     """docs/keys.md: every key, its type, unit, default and what it may be."""
     lines = ["# Scenario keys", "",
              "Every key a scenario file or `--set section.key=value` may give, with its type, unit, default",
-             "and what it may be. Written by `python -m aosat_mj.scenario_keys > docs/keys.md` from the table the",
-             "loader checks (`aosat_mj/keys.py`, enumerated by `aosat_mj/scenario_keys.py`); a test keeps this page equal to it. A rule that joins two",
-             "keys (a perigee above 100 km, a period on the control grid, a bed that fits the chamber) is",
-             "given in `docs/reliability.md`. Where no rule is declared here, the class that holds the key",
-             "checks what it needs; every float is finite and every integer fits 64 bits.", ""]
+             "and what it may be. Written by `python -m aosat_mj.scenario_keys > docs/keys.md` from the",
+             "rules the loader checks (`aosat_mj/keys.py`, and the `BOUNDS` of the flight software's own",
+             "sections), enumerated by `aosat_mj/scenario_keys.py`; a test keeps this page equal to it. A",
+             "rule that joins two keys (a perigee above 100 km, a period on the control grid, a bed that fits",
+             "the chamber) is given in `docs/reliability.md`. Where no rule is declared, the class that holds",
+             "the key checks what it needs; every float is finite and every integer fits 64 bits.", ""]
     section = None
     for key in keys().values():
         if key.section != section:

@@ -116,7 +116,8 @@ def test_the_mode_manager_takes_the_spin_target_and_the_flight_wheel_limit():
 @pytest.mark.parametrize("override, start", [
     ("flight.altitude_km=50", "flight.altitude_km = 50.0 is not allowed: expected a number in (100, 1.5e+06] km"),
     ("flight.altitude_km=nan", "flight.altitude_km = nan is not allowed"),
-    ("flight.inclination_deg=-1", "flight.inclination_deg = -1.0 is not allowed: expected a number in [0, 170.789] deg"),
+    ("flight.inclination_deg=-1",
+     "flight.inclination_deg = -1.0 is not allowed: expected a number in [0, 170.789] deg"),
     ("flight.inclination_deg=175", "flight.inclination_deg = 175.0 is not allowed"),
     ("flight.j_min_kgm2=0", "flight.j_min_kgm2 = 0.0 is not allowed: expected a number in [1e-06, 100] kg m^2"),
     ("flight.j_xx_kgm2=-0.035", "flight.j_xx_kgm2 = -0.035 is not allowed"),
