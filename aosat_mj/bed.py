@@ -13,9 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aosat_mj.errors import ConfigError
-from aosat_mj.errors import require as _require
 from aosat_mj.keys import check_fields, check_section
-from aosat_mj.limits import MAX_PARTICLES
 from controllers import elementwise
 
 # Particles are placed on a cubic lattice whose cell exceeds the largest
@@ -25,7 +23,6 @@ LATTICE_CLEARANCE = 0.02
 # Contact bits (models/aosat1.xml): chamber walls have conaffinity 2,
 # particles contype = conaffinity = 2, everything else 0.
 PARTICLE_CONTACT_BITS = 2
-
 
 
 def is_chamber_wall(contype: int, conaffinity: int) -> bool:
@@ -110,7 +107,6 @@ class LooseRegolith:
     mass_kg: float = 0.25  # [kg] Table 2
 
     def __post_init__(self) -> None:
-        _require(isinstance(self.count, int), "regolith.count", self.count, f"an integer in [1, {MAX_PARTICLES}]")
         check_fields("regolith", self)  # the seed is not a key: the scenario's
 
     @property

@@ -46,9 +46,9 @@ from aosat_mj.errors import require as _require
 from aosat_mj.flight_config import ControllerSection, FlightSection
 from aosat_mj.geomagnetic import FieldParams
 from aosat_mj.keys import check_fields
-from controllers.checks import changed_first
 from aosat_mj.resources import scenarios_dir
 from aosat_mj.sensors import GyroParams, MagnetometerParams, StarTrackerParams, SunSensorParams
+from controllers.checks import changed_first
 from controllers.estimation import EstimatorParams
 from controllers.laws import (
     BangBangBdotGains, BdotGains, DespinGains, DetumblePDGains, MomentumGains, NominalPDGains, PointingGains,
@@ -68,7 +68,6 @@ class ScenarioSection:
     stop_on_mode: str = ""  # end the run once the mode becomes this one ("" never)
 
     def __post_init__(self):
-        _require(isinstance(self.seed, int), "scenario.seed", self.seed, "an integer in [0, 2^63 - 1]")
         check_fields("scenario", self)
 
 

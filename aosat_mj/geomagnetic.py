@@ -31,7 +31,6 @@ from aosat_mj.constants import (
     IGRF14_EPOCH_YEAR, IGRF14_G10_NT, IGRF14_G11_NT, IGRF14_H11_NT, IGRF14_SV_G10_NT_YR,
     IGRF14_SV_G11_NT_YR, IGRF14_SV_H11_NT_YR, IGRF14_VALID_UNTIL_YEAR, IGRF_REFERENCE_RADIUS_M,
 )
-from aosat_mj.errors import require
 from aosat_mj.keys import check_fields
 from aosat_mj.limits import IGRF14_MAX_DEGREE
 from controllers import elementwise
@@ -175,8 +174,6 @@ class FieldParams:
     degree: int = IGRF14_MAX_DEGREE  # [-] IGRF-14 degree, 1 to 13 (used by "igrf14")
 
     def __post_init__(self):
-        require(isinstance(self.degree, int) and not isinstance(self.degree, bool), "geomagnetic.degree",
-                self.degree, "an integer in [1, 13] (IGRF-14 has degrees 1 to 13)")
         check_fields("geomagnetic", self)
 
 

@@ -99,8 +99,9 @@ MAX_GYRO_BIAS_RAD_S = 1.0
 # [T] magnetometer noise and bias: 1 mT is twenty times the strongest geomagnetic field
 # at the surface; a sensor that far off measures its own electronics.
 MAX_FIELD_ERROR_T = 1e-3
-
-
+# [rpm] a reaction wheel's top speed: the fastest rotors flown, flywheel energy stores, spin
+# at 60,000 rpm.
+MAX_WHEEL_SPEED_RPM = 1e5
 
 # The loose bed: 3000 particles already run below real time (docs/performance.md);
 # beyond 10,000 a run costs hours.
@@ -121,6 +122,7 @@ SUN_SENSOR_KINDS = ("fine", "coarse", "ideal_full_sky")  # sun_sensor.kind
 COIL_INTERFERENCE = ("compensate", "duty_cycle", "none")  # flight.coil_interference
 CONTROLLER_TYPES = ("acs", "off", "constant", "python")  # controller.type
 INTEGRATORS = ("RK4", "implicitfast", "Euler", "implicit")  # physics.integrator, contacts.integrator
+
 
 def is_number(value) -> bool:
     """An int or float that is finite (a bool is not a number; an int too large for a float is not finite)."""

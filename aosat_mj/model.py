@@ -26,7 +26,6 @@ import mujoco
 import numpy as np
 
 from aosat_mj.errors import ConfigError
-from controllers.checks import changed_first
 from aosat_mj import limits
 from aosat_mj.resources import default_model_path
 from aosat_mj.bed import (
@@ -34,6 +33,7 @@ from aosat_mj.bed import (
     particle_masses_kg, particle_radii_m,
 )
 from aosat_mj.bed_spec import add_particles, set_wall_friction
+from controllers.checks import changed_first
 from controllers.smallmat import mat_mat3, mat_vec3, sym_eig3, weighted_sum
 from controllers import elementwise
 
@@ -129,6 +129,14 @@ def _chamber_of(model_path: str | None) -> Chamber:
     return chamber_from_spec(load_spec(model_path))
 
 
+def _bed_refused(bed: LooseRegolith, names) -> str:
+    """The start of a refusal by a rule over several of the bed's keys: "regolith.A = a is not
+    allowed with regolith.B = b and ...", led by the key changed from its default (None left out)."""
+    lead, *others = changed_first(bed, names)
+    given = [f"regolith.{name} = {getattr(bed, name)!r}" for name in others if getattr(bed, name) is not None]
+    return f"regolith.{lead} = {getattr(bed, lead)!r} is not allowed with " + " and ".join(given)
+
+
 def _check_lightest_grain(bed: LooseRegolith, radii_m: np.ndarray) -> None:
     """MuJoCo refuses a moving body whose mass or moment of inertia is below mjMINVAL: the
     lightest grain (a sphere, 2/5 m r^2) keeps ten times that, or the bed's keys are refused."""
@@ -136,11 +144,8 @@ def _check_lightest_grain(bed: LooseRegolith, radii_m: np.ndarray) -> None:
     i = int(np.argmin(masses * radii_m * radii_m))
     inertia = 0.4 * float(masses[i]) * float(radii_m[i]) ** 2
     if inertia < limits.MIN_GRAIN_INERTIA_KGM2 or float(masses[i]) < limits.MIN_GRAIN_INERTIA_KGM2:
-        lead, *others = changed_first(bed, ("radius_spread", "mass_kg", "count", "radius_m", "grain_density_kg_m3"))
         raise ConfigError(
-            f"regolith.{lead} = {getattr(bed, lead)!r} is not allowed with "
-            + ", ".join(f"regolith.{name} = {getattr(bed, name)!r}" for name in others
-                        if getattr(bed, name) is not None)
+            _bed_refused(bed, ("radius_spread", "mass_kg", "count", "radius_m", "grain_density_kg_m3"))
             + f": the lightest grain would be {float(masses[i]):.3g} kg, {float(radii_m[i]) * 1e3:.3g} mm in radius, "
             f"a moment of inertia of {inertia:.3g} kg m^2; expected at least "
             f"{limits.MIN_GRAIN_INERTIA_KGM2:g} (MuJoCo takes no body below 1e-15)")
@@ -178,10 +183,8 @@ def check_bed_fits(bed: LooseRegolith, model_path: str | Path | None = None) -> 
         # r_max is proportional to m^(1/3): scale from the same bed at 1 kg (r_max may underflow to 0).
         r_max_1kg = float(np.max(particle_radii_m(dataclasses.replace(bed, mass_kg=1.0))))
         limit = (r_limit / r_max_1kg) ** 3
-        lead, *others = changed_first(bed, ("mass_kg", "count", "grain_density_kg_m3"))
         raise ConfigError(
-            f"regolith.{lead} = {getattr(bed, lead)!r} is not allowed with "
-            + " and ".join(f"regolith.{name} = {getattr(bed, name)!r}" for name in others)
+            _bed_refused(bed, ("mass_kg", "count", "grain_density_kg_m3"))
             + f": its particles would be up to {r_max * 1e3:.3g} mm in radius; expected, at this count and "
             f"density, a regolith.mass_kg {'<' if too_big else '>'} {limit:.3g} kg (particles "
             f"{'under' if too_big else 'over'} {r_limit * 1e3:.3g} mm)")

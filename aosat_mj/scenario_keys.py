@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from aosat_mj.config import Scenario
-from aosat_mj.keys import Range, check_value, rules
-from controllers.checks import unit_of
+from aosat_mj.keys import check_value, rules
+from controllers.checks import Bound, unit_of
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,7 @@ class Key:
     unit: str
     default: Any
     owner: str  # the dataclass that holds it
-    range: Range | None = None
+    range: Bound | None = None
     choices: tuple[str, ...] | None = None
 
     @property
@@ -43,13 +43,13 @@ class Key:
         check_value(self.path, value)
 
 
-def _type_of(default: Any, annotation: str) -> str:
+def _type_of(name: str, default: Any, annotation: str) -> str:
     if isinstance(default, bool):
         return "boolean"
     if isinstance(default, int):
         return "integer"
     if isinstance(default, str):
-        return "string (date and time)" if annotation.endswith("_utc") else "string"
+        return "string (date and time)" if name.endswith("_utc") else "string"
     if isinstance(default, tuple) and default and "..." not in annotation:
         return f"list of {len(default)} floats"
     if "tuple" in annotation:
@@ -69,10 +69,10 @@ def _build() -> dict[str, Key]:
             # The loader's rule, or the bound the section's own class declares (controllers/).
             rule = left.pop(path, None) or getattr(cls, "BOUNDS", {}).get(f.name)
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-            kind = _type_of(default, str(f.type) if not f.name.endswith("_utc") else "_utc")
-            unit = (rule.unit if isinstance(rule, Range) else "") or unit_of(f.name)
+            kind = _type_of(f.name, default, str(f.type))
+            unit = (rule.unit if isinstance(rule, Bound) else "") or unit_of(f.name)
             keys[path] = Key(path, kind, unit, default, f"{cls.__module__}.{cls.__qualname__}",
-                             range=rule if isinstance(rule, Range) else None,
+                             range=rule if isinstance(rule, Bound) else None,
                              choices=tuple(rule) if isinstance(rule, tuple) else None)
     if left:  # a rule for a key that no section has: a renamed field left behind
         raise RuntimeError(f"rules for unknown keys: {sorted(left)}")
@@ -88,6 +88,7 @@ def keys() -> dict[str, Key]:
     if _KEYS is None:
         _KEYS = _build()
     return _KEYS
+
 
 def markdown() -> str:
     """docs/keys.md: every key, its type, unit, default and what it may be."""

@@ -23,9 +23,9 @@ import pytest
 from aosat_mj import keys as key_rules
 from aosat_mj.config import load_scenario, load_scenario_dict
 from aosat_mj.errors import ConfigError, SimulationError, shown
-from aosat_mj.keys import Range
 from aosat_mj.scenario_keys import keys, markdown
 from aosat_mj.simulator import Simulator
+from controllers.checks import Bound
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS, SLOW_SEEDS, FLOWN_SEEDS = 50, 500, 3
@@ -56,7 +56,7 @@ def _just(x: float, toward: float, integer: bool) -> float:
     return math.nextafter(x, toward)
 
 
-def _inside_and_outside(rule: Range) -> tuple[list, list]:
+def _inside_and_outside(rule: Bound) -> tuple[list, list]:
     """Values at (or just inside) each bound, and just past each bound and at +-1e300."""
     inside, outside = [], []
     for bound, is_open, inward in ((rule.low, rule.low_open, math.inf), (rule.high, rule.high_open, -math.inf)):
@@ -84,10 +84,10 @@ def _literal(key, x) -> str:
     return shown(value).replace("'", '"')
 
 
-def _load(key, x, seed: int):
+def _load(key, x, seed: int, duration_s: float | None = None):
     base = BASE.get(key.section, "nominal")
     return load_scenario(base, [*WITH.get(key.section, []), f"{key.path}={_literal(key, x)}"],
-                         seed=None if key.path == "scenario.seed" else seed)
+                         seed=None if key.path == "scenario.seed" else seed, duration_s=duration_s)
 
 
 def _written(key) -> set[str]:
@@ -138,10 +138,7 @@ def test_every_bound_flies_or_stops_cleanly(key):
     for x in _inside_and_outside(key.range)[0]:
         for seed in seeds:
             try:
-                scenario = load_scenario(BASE.get(key.section, "nominal"),
-                                         [*WITH.get(key.section, []), f"{key.path}={_literal(key, x)}"],
-                                         seed=None if key.path == "scenario.seed" else seed, duration_s=0.1)
-                Simulator(scenario).run()
+                Simulator(_load(key, x, seed, duration_s=0.1)).run()
             except ConfigError as exc:
                 assert str(exc).split(" ", 1)[0].rstrip(":") in written, f"{key.path} = {x!r}, seed {seed}: {exc}"
             except SimulationError:

@@ -17,6 +17,7 @@ and 5.8e-3 off it (misalignments, +-1 deg as 3 sigma). Checks:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -133,8 +134,7 @@ def test_carrying_the_scale_factor_removes_the_spin_bias_error():
     Measured over 20 with the nine-state form (the diagonal alone): 2.7e-4 rad/s six-state
     (s omega is 3.5e-4), 5.1e-5 carried; the six-state filter's NEES averages 114 against 6."""
     carried = _runs(SPIN_RATE_RAD_S, SCALE_SIGMA, 0.0)[:10]
-    six_params = EstimatorParams(gyro_scale_sigma=SCALE_SIGMA, sun_sensor_sigma_rad=math.radians(0.5),
-                                 magnetometer_sigma_rad=math.radians(5.0))
+    six_params = dataclasses.replace(PARAMS, gyro_scale_sigma=SCALE_SIGMA)
     six = [run_mekf(seed, SPIN_RATE_RAD_S, six_params, duration_s=DURATION_S, attitude_sigma0_rad=ATTITUDE_SIGMA0_RAD,
                     scale_sigma=SCALE_SIGMA, carry_sensitivity=False) for seed in range(10)]
 

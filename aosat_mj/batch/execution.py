@@ -140,10 +140,9 @@ def _execute(todo: Sequence[RunSpec], executors: Executors, on_done: Callable[[d
                     else:
                         suspects.append(spec)
                     continue
-                except cf.CancelledError as exc:  # not by this batch: a Dask scheduler that went away
-                    executors.cancelled()
-                    doc = run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"), 0.0, {})
                 except Exception as exc:  # the executor's, not the run's: e.g. dask's KilledWorker
+                    if isinstance(exc, cf.CancelledError):  # not by this batch: a Dask scheduler gone?
+                        executors.cancelled()
                     doc = run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"), 0.0, {})
                 on_done(doc)
                 if spec is alone:

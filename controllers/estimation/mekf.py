@@ -369,9 +369,3 @@ class MultiplicativeEKF:
                 g[i, 3 + 3 * i:6 + 3 * i] = omega_hat_rad_s
             var = np.einsum("ij,ij->i", matmul(g, p[3:, 3:]), g).tolist()
         return tuple(3.0 * math.sqrt(max(v, 0.0) + white) for v in var)
-
-    def sensitivity_sigma3(self) -> list[float] | None:
-        """3-sigma of the sensitivity estimate [-], 9 floats row by row, or None when not estimated."""
-        if self.sensitivity is None:
-            return None
-        return [3.0 * math.sqrt(max(v, 0.0)) for v in self.P.diagonal().tolist()[6:]]
