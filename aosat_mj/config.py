@@ -45,9 +45,12 @@ from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.flight_config import ControllerSection, FlightSection
 from aosat_mj.geomagnetic import FieldParams
-from aosat_mj.keys import check_fields
+from aosat_mj.designs import lay_under
+from aosat_mj.keys import check_fields, check_value
 from aosat_mj.resources import scenarios_dir
-from aosat_mj.sensors import GyroParams, MagnetometerParams, StarTrackerParams, SunSensorParams
+from aosat_mj.sensors import (
+    GyroParams, MagnetometerParams, SecondStarTrackerParams, StarTrackerParams, SunSensorParams,
+)
 from controllers.checks import changed_first
 from controllers.estimation import EstimatorParams
 from controllers.laws import (
@@ -66,6 +69,8 @@ class ScenarioSection:
     duration_s: float = 600.0  # [s] simulated time, at most
     seed: int = 0  # master seed: sensor noise, particle layout
     stop_on_mode: str = ""  # end the run once the mode becomes this one ("" never)
+    # the named design flown (aosat_mj.designs): its values lie under the scenario's own
+    design: str = "paper"
 
     def __post_init__(self):
         check_fields("scenario", self)
@@ -295,6 +300,7 @@ class Scenario:
     magnetometer: MagnetometerParams = field(default_factory=MagnetometerParams)
     sun_sensor: SunSensorParams = field(default_factory=SunSensorParams)
     star_tracker: StarTrackerParams = field(default_factory=StarTrackerParams)
+    star_tracker_2: SecondStarTrackerParams = field(default_factory=SecondStarTrackerParams)
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
     controller: ControllerSection = field(default_factory=ControllerSection)
     flight: FlightSection = field(default_factory=FlightSection)
@@ -450,7 +456,14 @@ def _event_from_dict(i: int, table: Any) -> Event:
 
 
 def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
-    """Validate a nested dict (a parsed TOML file) into a Scenario."""
+    """Validate a nested dict (a parsed TOML file) into a Scenario.
+
+    The design it names (``scenario.design``, ``aosat_mj.designs``) is laid under it first.
+    """
+    meta = data.get("scenario", {})
+    design = meta.get("design", "paper") if isinstance(meta, Mapping) else "paper"
+    check_value("scenario.design", design)
+    data = lay_under(data, design)
     sections = {}
     for name, table in data.items():
         if name == "events":

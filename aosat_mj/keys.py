@@ -52,6 +52,7 @@ def rules() -> dict[str, Bound | tuple[str, ...]]:
 
 
 def _declared() -> dict[str, Bound | tuple[str, ...]]:
+    from aosat_mj.designs import DESIGN_NAMES
     from controllers.mode_manager import MODES
 
     # A 1U CubeSat's principal moments are ~2e-3 kg m^2, a 12U's ~0.2; the gains derived from
@@ -64,6 +65,7 @@ def _declared() -> dict[str, Bound | tuple[str, ...]]:
         "scenario.duration_s": POSITIVE,
         "scenario.seed": Bound(0, limits.SEED_MAX),
         "scenario.stop_on_mode": ("", *MODES),
+        "scenario.design": DESIGN_NAMES,
         "orbit.altitude_km": altitude,
         "orbit.eccentricity": Bound(0.0, 1.0, high_open=True, why="a closed orbit"),
         "orbit.inclination_deg": Bound(0.0, 180.0),
@@ -129,12 +131,13 @@ def _declared() -> dict[str, Bound | tuple[str, ...]]:
         # At most pi: with a 1 sigma of half a turn the reading is already anywhere on the sky.
         "sun_sensor.noise_sigma_rad": Bound(0.0, math.pi, why="none for the class's"),
         "sun_sensor.fov_half_angle_rad": Bound(1e-3, math.pi, why="a half-cone; none for 70 deg"),
-        "star_tracker.cross_boresight_sigma_rad": Bound(0.0, 0.1, why="1 sigma"),
-        "star_tracker.roll_sigma_rad": Bound(0.0, 0.1, why="1 sigma"),
-        "star_tracker.max_rate_rad_s": Bound(0.0, 100.0),
-        "star_tracker.sun_exclusion_rad": Bound(0.0, math.pi),
-        "star_tracker.earth_limb_exclusion_rad": Bound(0.0, math.pi),
-        "star_tracker.update_period_s": Bound(1e-3, 1e6),
+        **{f"{head}.{name}": rule for head in limits.STAR_TRACKER_SECTIONS
+           for name, rule in (("cross_boresight_sigma_rad", Bound(0.0, 0.1, why="1 sigma")),
+                              ("roll_sigma_rad", Bound(0.0, 0.1, why="1 sigma")),
+                              ("max_rate_rad_s", Bound(0.0, 100.0, why="across the boresight")),
+                              ("sun_exclusion_rad", Bound(0.0, math.pi)),
+                              ("earth_limb_exclusion_rad", Bound(0.0, math.pi)),
+                              ("update_period_s", Bound(1e-3, 1e6)))},
         "magnetorquer.max_dipole_am2": POSITIVE,
         "disturbances.drag_cd": Bound(0.0, 10.0, why="free-molecular flow gives 2-4"),
         "disturbances.srp_specular": Bound(0.0, 1.0),
@@ -167,7 +170,8 @@ def _declared() -> dict[str, Bound | tuple[str, ...]]:
         **{f"{sensor}.{name}": rule for sensor in ("gyro", "magnetometer", "sun_sensor")
            for name, rule in (("misalignment_rad", Bound(-limits.MAX_MISALIGNMENT_RAD, limits.MAX_MISALIGNMENT_RAD)),
                               ("misalignment_sigma_rad", Bound(0.0, limits.MAX_MISALIGNMENT_RAD)),
-                              ("scale_factor_error", Bound(-limits.MAX_SCALE_FACTOR_ERROR, limits.MAX_SCALE_FACTOR_ERROR,
+                              ("scale_factor_error", Bound(-limits.MAX_SCALE_FACTOR_ERROR,
+                                                           limits.MAX_SCALE_FACTOR_ERROR,
                                                            low_open=True, high_open=True)),
                               ("scale_factor_error_sigma", Bound(0.0, limits.MAX_SCALE_FACTOR_SIGMA)))},
         "controller.type": limits.CONTROLLER_TYPES,

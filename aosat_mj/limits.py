@@ -119,6 +119,8 @@ IGRF14_MAX_DEGREE = 13  # IGRF-14's coefficients go to degree 13
 # The words a key may be (aosat_mj.keys); each module that reads one imports it from here.
 FIELD_MODELS = ("igrf14", "dipole")  # geomagnetic.model
 SUN_SENSOR_KINDS = ("fine", "coarse", "ideal_full_sky")  # sun_sensor.kind
+# The scenario sections of the star tracker's heads, in the order their streams are spawned.
+STAR_TRACKER_SECTIONS = ("star_tracker", "star_tracker_2")
 COIL_INTERFERENCE = ("compensate", "duty_cycle", "none")  # flight.coil_interference
 CONTROLLER_TYPES = ("acs", "off", "constant", "python")  # controller.type
 INTEGRATORS = ("RK4", "implicitfast", "Euler", "implicit")  # physics.integrator, contacts.integrator
@@ -225,9 +227,9 @@ def check_run_size(scenario) -> None:
     # The flight software's clocks tick on control steps: a period between two would fly as another.
     if scenario.estimator.type == "mekf":
         grid_steps("estimator.period_s", scenario.estimator.period_s, period, "physics.control_period_s")
-    if scenario.star_tracker.enabled:
-        grid_steps("star_tracker.update_period_s", scenario.star_tracker.update_period_s, period,
-                   "physics.control_period_s")
+    for head in (scenario.star_tracker, scenario.star_tracker_2):
+        if head.enabled:
+            grid_steps(f"{head.SECTION}.update_period_s", head.update_period_s, period, "physics.control_period_s")
     w_max = scenario.reaction_wheel.max_speed_rpm
     wheel = scenario.initial.wheel_speed_rpm
     require(abs(wheel) <= w_max, "initial.wheel_speed_rpm", wheel,

@@ -204,7 +204,22 @@ def _rms_p99(values: np.ndarray) -> tuple[float | None, float | None]:
     return float(np.sqrt(np.mean(values * values))), float(np.percentile(values, 99.0))
 
 
-def knowledge_metrics(records: dict, modes: tuple[str, ...]) -> dict:
+def _star_availability(records: dict, phase_masks: dict, star_period_s: float | None) -> dict:
+    """Per phase, the share of records without a current star solution; the longest gap [s]."""
+    out = {f"star_unavailable_fraction_{phase}": None for phase in phase_masks}
+    out["star_gap_max_s"] = None
+    if star_period_s is None:
+        return out
+    gap_s = records["star_gap_s"]
+    lost = gap_s > 1.5 * star_period_s
+    for phase, sel in phase_masks.items():
+        out[f"star_unavailable_fraction_{phase}"] = float(lost[sel].mean()) if sel.any() else None
+    assessed = np.logical_or.reduce(list(phase_masks.values()))
+    out["star_gap_max_s"] = float(gap_s[assessed].max()) if assessed.any() else None
+    return out
+
+
+def knowledge_metrics(records: dict, modes: tuple[str, ...], star_period_s: float | None = None) -> dict:
     """Requirements 1 and 2: how well the flight software knows its rates and attitude.
 
     The errors are the estimate's against the truth (``rate_error_body_rad_s``,
@@ -218,6 +233,12 @@ def knowledge_metrics(records: dict, modes: tuple[str, ...]) -> dict:
     diverged). ``rate_knowledge_met`` and ``attitude_knowledge_met`` compare
     the 99th percentiles with 1e-3 rad/s and 1e-3 rad, and need an estimate
     throughout.
+
+    With star-tracker heads fitted (``star_period_s``, the shortest update
+    period among them [s]), ``star_unavailable_fraction_{phase}`` is the fraction
+    of the phase's records more than one period and a half after the last
+    solution of any head, and ``star_gap_max_s`` the longest such gap in the
+    two phases [s]; None without heads.
     """
     rate = np.linalg.norm(records["rate_error_body_rad_s"], axis=1)
     att = records["attitude_error_rad"]
@@ -239,6 +260,7 @@ def knowledge_metrics(records: dict, modes: tuple[str, ...]) -> dict:
     n_phase = int(in_phases.sum())
     unavailable = float(np.sum(in_phases & ~estimated) / n_phase) if n_phase else None
     out["estimate_unavailable_fraction"] = unavailable
+    out.update(_star_availability(records, phase_masks, star_period_s))
     p99_rate, p99_att = out["rate_error_p99_rad_s"], out["attitude_error_p99_rad"]
     out["rate_knowledge_met"] = None if p99_rate is None else bool(p99_rate <= RATE_KNOWLEDGE_RAD_S
                                                                    and unavailable == 0.0)

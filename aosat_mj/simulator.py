@@ -153,6 +153,8 @@ class Simulator:
         self.environment = OrbitEnvironment(scenario, self.control_period_s)
         self.disturbances = DisturbanceModels(scenario.disturbances, disturbances.box_facets(aosat.bus_size_m))
         self.sensors = SensorSuite(scenario, seed)
+        # [s] when a star-tracker head last gave a solution (the start before the first)
+        self._star_t_s = 0.0 if self.sensors.star_trackers else -math.inf
         phys = scenario.physics
         self._max_rotation = phys.adaptive_reference_rate_rad_s * phys.timestep_s  # [rad] per step
         self._max_steps = 100 * self.nstep  # a guard against a runaway rate, far above any real one
@@ -351,6 +353,8 @@ class Simulator:
         except LawError as exc:  # the user's code: the run ends here, its records kept
             raise UserCodeError(f"t = {s.t:.3f} s, mode {self.flight.mode}: {exc}") from None
         s.readings = readings
+        if readings.star_solutions:
+            self._star_t_s = s.t
         self._actuate(s, cmd)
         self._disturb(s)
         if apply:
@@ -419,7 +423,7 @@ class Simulator:
             self._oracle.set_truth(quat_conj_mul_wxyz(rows["q_oi_wxyz"][i], s.q_bi), s.q_bi.copy(),
                                    mat_vec3(s.rot_ib, rows["omega_oi_eci_rad_s"][i]))
         nadir = earth_radius = None
-        if self.sensors.star_tracker is not None:  # its Earth exclusion
+        if self.sensors.star_trackers:  # their Earth exclusion
             r = norm3(s.r_eci)
             nadir, earth_radius = mat_vec3(s.rot_ib, s.r_eci / -r), math.asin(min(1.0, R_EARTH_EQ_M / r))
         return self.sensors.read(
@@ -522,6 +526,7 @@ class Simulator:
         rec["gyro_bias_sigma3_rad_s"][i] = nav.bias_sigma3_rad_s
         rec["rate_sigma3_rad_s"][i] = nav.rate_sigma3_rad_s if nav.rate_sigma3_rad_s is not None else ZERO3
         rec["ad_status"][i] = nav.status
+        rec["star_gap_s"][i] = s.t - self._star_t_s
         rec["r_eci_m"][i] = s.r_eci
         if not self._rigid:  # its ledger in blocks (a rigid one's after the run, RigidLedger.records)
             self.loose_ledger.keep(rec, i)

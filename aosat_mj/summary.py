@@ -89,7 +89,8 @@ def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightL
         "ended_by": log.ended_by,
     }
     if n:
-        summary.update(knowledge_metrics(records, MODES))
+        periods = [head.update_period_s for head in (sc.star_tracker, sc.star_tracker_2) if head.enabled]
+        summary.update(knowledge_metrics(records, MODES, min(periods) if periods else None))
         summary.update(requirement_metrics(records, MODES, orbit_period_s, sc.spin.spin_rate_rpm))
         summary.update(spin_quality_metrics(records, MODES, summary["spin_settle_time_s"]))
     if log.ledger_check is not None:
@@ -145,6 +146,8 @@ def why_null(key: str, flown: set[str], loose: bool) -> str:
     for suffix, mode, otherwise in _NEEDS:
         if key.endswith(suffix):
             return otherwise if mode in flown else f"no {mode} mode was flown"
+    if key.startswith("star_"):
+        return "measured in nominal and spin, with a star-tracker head fitted"
     if key.startswith(_KNOWLEDGE):
         return ("measured in nominal and spin" + ("; no step there had an estimate" if flown & {"nominal", "spin"}
                                                    else ": neither mode was flown"))

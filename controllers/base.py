@@ -41,7 +41,9 @@ class SensorReadings(NamedTuple):
     sun_body: np.ndarray  # unit Sun direction in B; NaN when not valid
     sun_valid: bool  # False in eclipse or outside the field of view
     wheel_speed_rad_s: float  # [rad/s] tachometer: rotor relative to the bus, about +x
-    q_star_bi_wxyz: np.ndarray | None = None  # star tracker: B relative to ECI; None: no solution
+    # Star-tracker solutions this step, one per head that gave one: each has .head (int),
+    # .q_bi_wxyz (B relative to ECI, (4,)) and .boresight_body (unit, B). Empty: none.
+    star_solutions: tuple = ()
 
 
 class Navigation(NamedTuple):

@@ -171,11 +171,11 @@ def run_mekf(seed: int, omega_body_rad_s, params, *, duration_s: float, attitude
     return FilterRun(shifted, q_est, b_est, cov, s_est, k_true)
 
 
-def readings_at(truth: Truth, k: int, q_star=None):
+def readings_at(truth: Truth, k: int, star_solutions=()):
     from controllers.base import SensorReadings
 
     return SensorReadings(float(truth.t_s[k]), truth.gyro_rad_s[k], truth.mag_body_t[k],
-                          truth.sun_body[k], bool(truth.sun_valid[k]), 0.0, q_star)
+                          truth.sun_body[k], bool(truth.sun_valid[k]), 0.0, star_solutions)
 
 
 def fly_determination(ad, truth: Truth, b_ref_eci_t=None, sun_ref_eci=None):

@@ -147,6 +147,21 @@ def test_knowledge_metrics_count_only_records_with_an_estimate():
     assert m["attitude_knowledge_met"] is False and m["rate_knowledge_met"] is False
 
 
+def test_star_availability_counts_records_past_one_period_and_a_half():
+    # 1 Hz records, a 1 s head: a gap of 1 s is a current solution, 2 s or more is not.
+    n = 10
+    records = {"rate_error_body_rad_s": np.zeros((n, 3)), "attitude_error_rad": np.zeros(n),
+               "mode": np.array([2] * 6 + [3] * 4, np.int16), "eclipse": np.zeros(n, bool),
+               "ad_status": np.full(n, AD_FINE, np.int8),
+               "star_gap_s": np.array([4.0, 0.0, 1.0, 2.0, 3.0, 0.0, 1.0, 1.0, 5.0, 0.0])}
+    modes = ("off", "detumble", "nominal", "spin", "despin", "safe")
+    m = knowledge_metrics(records, modes, star_period_s=1.0)
+    assert m["star_unavailable_fraction_nominal"] == pytest.approx(3 / 6)  # 4, 2 and 3 s
+    assert m["star_unavailable_fraction_spin"] == pytest.approx(1 / 4)
+    assert m["star_gap_max_s"] == 5.0
+    assert knowledge_metrics(records, modes)["star_gap_max_s"] is None  # no head fitted
+
+
 # ---------------------------------------------------------------- the closed loop
 
 

@@ -30,10 +30,12 @@ from controllers.checks import Bound
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS, SLOW_SEEDS, FLOWN_SEEDS = 50, 500, 3
 # Where each section's keys matter: a base scenario that flies them.
-BASE = {"star_tracker": "knowledge", "estimator": "knowledge", "spin": "spin", "despin": "despin"}
+BASE = {"star_tracker": "knowledge", "star_tracker_2": "knowledge", "estimator": "knowledge", "spin": "spin",
+        "despin": "despin"}
 # Set beside a key so that it is read at all: a tracker's keys when it is fitted, a bed's when it flies.
 LOOSE = ["regolith.state=loose", "regolith.count=20"]
-WITH = {"star_tracker": ["star_tracker.enabled=true"], "regolith": LOOSE, "contacts": LOOSE}
+WITH = {"star_tracker": ["star_tracker.enabled=true"], "star_tracker_2": ["star_tracker_2.enabled=true"],
+        "regolith": LOOSE, "contacts": LOOSE}
 
 
 def test_docs_keys_md_is_the_table():
@@ -158,6 +160,7 @@ TIME_KEYS = {
     "scenario.duration_s": "grid",
     "estimator.period_s": "grid",
     "star_tracker.update_period_s": "grid",
+    "star_tracker_2.update_period_s": "grid",
     "physics.timestep_s": "divisor",
     "physics.control_period_s": "multiple of the step",
     "contacts.timestep_s": "divisor",

@@ -9,6 +9,7 @@ is drawn from the filter's own P0, the average NEES at each time is chi-square w
 import math
 
 import numpy as np
+import scipy.linalg
 import pytest
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
@@ -66,17 +67,22 @@ def test_propagation_is_exact_for_a_constant_rate_at_tumble_rates():
 def test_update_equals_the_textbook_kalman_update():
     # The three-dimensional information form must give what K = P H^T S^-1,
     # P+ = (I - K H) P (I - K H)^T + K R K^T gives with the explicit H (Joseph form:
-    # an independent route), for two vectors and a star tracker, to 1e-12 relative.
+    # an independent route), for two vectors and two star-tracker heads (each with its
+    # full 3x3 R, larger about its boresight), to 1e-12 relative.
     rng = np.random.default_rng(4)
     a = rng.standard_normal((6, 6))
     p0 = a @ a.T * 1e-4 + np.eye(6) * 1e-6
     q = tuple(Rotation.random(random_state=rng).as_quat()[[3, 0, 1, 2]])
     vecs = [(rng.standard_normal(3), rng.standard_normal(3), s) for s in (0.01, 0.08)]
-    q_star = tuple((Rotation.from_quat(np.r_[q[1:], q[0]]) * Rotation.from_rotvec([0.01, -0.02, 0.005])
-                    ).as_quat()[[3, 0, 1, 2]])
+    heads = []
+    for error, z, cross, roll in (([0.01, -0.02, 0.005], (0.0, 0.0, -1.0), 1e-3, 4e-3),
+                                  ([-0.004, 0.003, 0.002], (0.48, 0.6, 0.64), 2e-3, 5e-3)):
+        q_star = tuple((Rotation.from_quat(np.r_[q[1:], q[0]]) * Rotation.from_rotvec(error)
+                        ).as_quat()[[3, 0, 1, 2]])
+        heads.append((q_star, z, cross, roll))
     ekf = MultiplicativeEKF(q, (0, 0, 0), p0, 0.0, 0.0)
-    nis, dof = ekf.update([(v.tolist(), r.tolist(), s) for v, r, s in vecs], (q_star, 1e-3))
-    assert dof == 7
+    nis, dof = ekf.update([(v.tolist(), r.tolist(), s) for v, r, s in vecs], heads)
+    assert dof == 10
     rot = Rotation.from_quat(np.r_[q[1:], q[0]])
     hs, ys, rs = [], [], []
     for v, r, s in vecs:
@@ -88,10 +94,13 @@ def test_update_equals_the_textbook_kalman_update():
         hs += [np.r_[-e2, 0, 0, 0], np.r_[e1, 0, 0, 0]]
         ys += [e1 @ bm, e2 @ bm]
         rs += [s * s] * 2
-    hs += [np.r_[row, 0, 0, 0] for row in np.eye(3)]
-    ys += list((rot.inv() * Rotation.from_quat(np.r_[q_star[1:], q_star[0]])).as_rotvec())
-    rs += [1e-6] * 3
-    h, y, r = np.array(hs), np.array(ys), np.diag(rs)
+    blocks = [np.diag(rs)]
+    for q_star, z, cross, roll in heads:
+        hs += [np.r_[row, 0, 0, 0] for row in np.eye(3)]
+        ys += list((rot.inv() * Rotation.from_quat(np.r_[q_star[1:], q_star[0]])).as_rotvec())
+        zz = np.outer(z, z)
+        blocks.append(cross ** 2 * (np.eye(3) - zz) + roll ** 2 * zz)
+    h, y, r = np.array(hs), np.array(ys), scipy.linalg.block_diag(*blocks)
     s = h @ p0 @ h.T + r
     k = p0 @ h.T @ np.linalg.inv(s)
     ikh = np.eye(6) - k @ h

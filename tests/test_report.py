@@ -70,6 +70,7 @@ EXPECTED_MET = {  # index:  0      1      2      3      4      5
     "R4":    [True,  False, True,  False, True,  False],
     "R5":    [True,  False, False, False, True,  False],
     "R6":    [True,  False, False, False, False, False],
+    "R1-R6": [True,  False, False, False, False, False],  # R3 to R6 met in the same run
     "no-fs": [True,  False, True,  False, True,  False],
     "ran":   [True,  True,  True,  False, True,  False],
 }
@@ -174,6 +175,7 @@ def test_requirement_logic_on_hand_built_rows(hand_batch):
     assert list(reqs) == list(EXPECTED_MET)
     for rid, expected in EXPECTED_MET.items():
         assert reqs[rid].met.tolist() == expected, rid
+    assert reqs["R1-R6"].note == "R1, R2 not assessed: the joint row is over R3, R4, R5, R6"
 
     report = rp.build_report(batch)
     by_id = {r["id"]: r for r in report["requirements"]}

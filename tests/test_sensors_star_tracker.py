@@ -1,4 +1,5 @@
-"""Star tracker: when it gives a solution (update period, rate limit, Sun and Earth exclusions), and its error.
+"""Star-tracker head: when it gives a solution (update period, rate across the boresight, Sun and Earth
+exclusions), and its error.
 
 Availability is tested with the error off (``perfect``) 1e-9 rad or 1e-9 rad/s
 either side of each limit: far above the rounding of the cosine tests and
@@ -14,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from aosat_mj.errors import ConfigError
 from aosat_mj.rotations import matrix_to_quat_wxyz
-from aosat_mj.sensors import ARCSEC_RAD, StarTracker, StarTrackerParams
+from aosat_mj.sensors import ARCSEC_RAD, SecondStarTrackerParams, StarTracker, StarTrackerParams
 from aosat_mj.sensors.star_tracker import tracker_axes
 
 ROT_BI = Rotation.from_rotvec([0.3, -1.1, 2.0]).as_matrix()
@@ -31,8 +32,10 @@ def tilted(angle_rad, azimuth_rad=0.7):
 
 
 def solution(tracker, t_s=0.0, **overrides):
+    """The head's q_bi for a due solution, or None."""
     tracker.reset_schedule()  # each probe a due solution
-    return tracker.read(t_s, ROT_BI, **{**CALM, **overrides})
+    out = tracker.read(t_s, ROT_BI, **{**CALM, **overrides})
+    return None if out is None else out.q_bi_wxyz
 
 
 def test_perfect_solution_is_the_true_attitude():
@@ -41,12 +44,16 @@ def test_perfect_solution_is_the_true_attitude():
     assert q[0] >= 0.0 and abs(np.linalg.norm(q) - 1.0) < 1e-15
 
 
-def test_rate_limit():
+def test_rate_limit_is_on_the_rate_across_the_boresight():
+    # The limit applies to |omega - (omega . z) z|: a turn about the boresight only rolls
+    # the star field, so a head on the spin axis keeps its solution at any spin rate.
     params = StarTrackerParams(enabled=True, perfect=True)
     tracker = StarTracker(params, np.random.default_rng(0))
-    axis = np.array([0.6, 0.0, 0.8])
-    assert solution(tracker, omega_body_rad_s=(params.max_rate_rad_s - 1e-9) * axis) is not None
-    assert solution(tracker, omega_body_rad_s=(params.max_rate_rad_s + 1e-9) * axis) is None
+    across = np.array([0.6, 0.8, 0.0])  # unit, normal to the boresight -z
+    spin = 0.5 * BORESIGHT  # [rad/s] 29 times the limit, about the boresight
+    assert solution(tracker, omega_body_rad_s=(params.max_rate_rad_s - 1e-9) * across + spin) is not None
+    assert solution(tracker, omega_body_rad_s=(params.max_rate_rad_s + 1e-9) * across + spin) is None
+    assert solution(tracker, omega_body_rad_s=spin) is not None
 
 
 def test_sun_exclusion_in_sunlight_only():
@@ -87,7 +94,7 @@ def test_error_statistics_in_the_tracker_frame():
     params = StarTrackerParams(enabled=True, update_period_s=1e-3)
     tracker = StarTracker(params, np.random.default_rng(2))
     n = 4000
-    q = np.array([tracker.read(float(k), ROT_BI, **CALM) for k in range(n)])
+    q = np.array([tracker.read(float(k), ROT_BI, **CALM).q_bi_wxyz for k in range(n)])
     measured = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
     error_body = Rotation.from_matrix(ROT_BI.T @ measured).as_rotvec()
     error_tracker = error_body @ np.array(tracker_axes(params.boresight_body)).T
@@ -104,7 +111,7 @@ def test_three_normals_per_read_whatever_the_outcome():
     b = StarTracker(StarTrackerParams(enabled=True, update_period_s=1e-3), np.random.default_rng(3))
     a.read(0.0, ROT_BI, **CALM)
     assert b.read(0.0, ROT_BI, **{**CALM, "sun_body": BORESIGHT}) is None  # blinded
-    assert np.array_equal(a.read(1.0, ROT_BI, **CALM), b.read(1.0, ROT_BI, **CALM))
+    assert np.array_equal(a.read(1.0, ROT_BI, **CALM).q_bi_wxyz, b.read(1.0, ROT_BI, **CALM).q_bi_wxyz)
 
 
 @pytest.mark.parametrize("kwargs, pattern", [
@@ -116,7 +123,10 @@ def test_three_normals_per_read_whatever_the_outcome():
     (dict(sun_exclusion_rad=4.0), r"star_tracker\.sun_exclusion_rad = 4\.0 is not allowed"),
     (dict(enabled="yes"), r"star_tracker\.enabled = 'yes' is not allowed: expected true or false"),
 ])
-def test_bad_star_tracker_values_are_one_line_config_errors(kwargs, pattern):
+@pytest.mark.parametrize("params", [StarTrackerParams, SecondStarTrackerParams])
+def test_bad_star_tracker_values_are_one_line_config_errors(kwargs, pattern, params):
+    # Each head's message names its own section.
+    pattern = pattern.replace("star_tracker", params.SECTION)
     with pytest.raises(ConfigError, match=pattern) as info:
-        StarTrackerParams(**kwargs)
+        params(**kwargs)
     assert "\n" not in str(info.value)

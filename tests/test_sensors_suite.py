@@ -9,8 +9,8 @@ import pytest
 
 from aosat_mj.errors import ConfigError
 from aosat_mj.sensors import (
-    COIL_COUPLING_DEFAULT, Gyro, GyroParams, Magnetometer, MagnetometerParams, SensorSuite,
-    StarTrackerParams, SunSensorParams, dipole_coupling_t_per_am2,
+    COIL_COUPLING_DEFAULT, Gyro, GyroParams, Magnetometer, MagnetometerParams, SecondStarTrackerParams,
+    SensorSuite, StarTracker, StarTrackerParams, SunSensorParams, dipole_coupling_t_per_am2,
 )
 from controllers.base import SensorReadings
 
@@ -20,7 +20,7 @@ DIPOLE = np.array([0.1, -0.2, 0.05])  # [A m^2]
 
 def scenario(**sections):
     base = dict(gyro=GyroParams(), magnetometer=MagnetometerParams(), sun_sensor=SunSensorParams(),
-                star_tracker=StarTrackerParams())
+                star_tracker=StarTrackerParams(), star_tracker_2=SecondStarTrackerParams())
     return SimpleNamespace(**{**base, **sections})
 
 
@@ -38,7 +38,11 @@ def run(suite, steps=30):
 
 def same(a, b):
     for x, y in zip(a, b):
-        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        if isinstance(x, tuple) or isinstance(y, tuple):  # the star solutions
+            if not (isinstance(x, tuple) and isinstance(y, tuple) and len(x) == len(y)
+                    and all(u.head == v.head and np.array_equal(u.q_bi_wxyz, v.q_bi_wxyz) for u, v in zip(x, y))):
+                return False
+        elif isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
             if not (isinstance(x, np.ndarray) and isinstance(y, np.ndarray) and np.array_equal(x, y, equal_nan=True)):
                 return False
         elif x != y:
@@ -52,7 +56,7 @@ def test_same_seed_same_readings_bit_for_bit():
     assert all(isinstance(r, SensorReadings) for r in a)
     assert all(same(x, y) for x, y in zip(a, b))
     assert not same(a[0], c[0])
-    assert sum(r.q_star_bi_wxyz is not None for r in a) == 15  # every other step at 0.2 s
+    assert sum(len(r.star_solutions) for r in a) == 15  # every other step at 0.2 s
 
 
 def test_one_sensors_settings_do_not_shift_anothers_stream():
@@ -75,7 +79,24 @@ def test_streams_are_spawned_in_the_stated_order():
     mag = Magnetometer(MagnetometerParams(), np.random.default_rng(seeds[1]))
     assert np.array_equal(suite.gyro.read(np.ones(3), 0.1), gyro.read(np.ones(3), 0.1))
     assert np.array_equal(suite.magnetometer.read(B_BODY_T), mag.read(B_BODY_T))
-    assert suite.star_tracker is None
+    assert suite.star_trackers == ()
+
+
+def test_each_head_has_its_own_stream_and_a_second_does_not_shift_the_first():
+    # Head 1 is child 3 of SeedSequence(seed) whether head 2 (child 4) flies or not.
+    one = run(SensorSuite(scenario(star_tracker=StarTrackerParams(enabled=True)), 7))
+    two = run(SensorSuite(scenario(star_tracker=StarTrackerParams(enabled=True),
+                                   star_tracker_2=SecondStarTrackerParams(enabled=True)), 7))
+    first = [s for r in two for s in r.star_solutions if s.head == 0]
+    assert [s.q_bi_wxyz.tolist() for r in one for s in r.star_solutions] == [s.q_bi_wxyz.tolist() for s in first]
+    second = [s for r in two for s in r.star_solutions if s.head == 1]
+    assert len(second) == len(first) == 3  # 1 Hz over 3 s
+    alone = StarTracker(SecondStarTrackerParams(enabled=True),
+                        np.random.default_rng(np.random.SeedSequence(7).spawn(5)[4]), head=1)
+    assert second[0].q_bi_wxyz.tolist() == alone.read(
+        0.0, np.eye(3), np.zeros(3), np.array([0.0, 0.8, -0.6]), False, np.array([0.0, 0.0, 1.0]),
+        1.2).q_bi_wxyz.tolist()
+    assert second[0].boresight_body == (1.0, 0.0, 0.0) and first[0].boresight_body == (0.0, 0.0, -1.0)
 
 
 def test_perfect_suite_reads_the_truth():
@@ -88,7 +109,8 @@ def test_perfect_suite_reads_the_truth():
         earth_angular_radius_rad=1.2, dipole_body_am2=DIPOLE)
     assert np.array_equal(r.omega_body_rad_s, [1e-3, 0, 0]) and np.array_equal(r.b_body_t, B_BODY_T)
     assert r.sun_valid and np.array_equal(r.sun_body, [0.0, 0.8, -0.6])
-    assert np.array_equal(r.q_star_bi_wxyz, [1.0, 0.0, 0.0, 0.0]) and r.wheel_speed_rad_s == 2.0
+    (solution,) = r.star_solutions
+    assert np.array_equal(solution.q_bi_wxyz, [1.0, 0.0, 0.0, 0.0]) and r.wheel_speed_rad_s == 2.0
 
 
 # ---------------------------------------------------------------- the coils' field

@@ -142,12 +142,25 @@ def requirements(batch: Batch) -> list[Requirement]:
         else:
             reqs.append(Requirement("R6", "spin and de-spin to steady state within 1 minute", rule,
                                     None, _no_phase_note(absent), ()))
+    reqs.extend(_joint(reqs))
     c = "out.n_fail_safes"
     if batch.has(c):
         add("no-fs", "no fail-safe tripped", f"{c} == 0 (null: fail)", [c],
             batch.numeric(c) == 0, [larger(c)])
     reqs.append(Requirement("ran", "the run finished", 'status == "ok"', ok, None, ()))
     return reqs
+
+
+def _joint(reqs: list[Requirement]) -> list[Requirement]:
+    """"R1-R6": every Table 1 requirement the batch assesses, met in the same run (none if fewer than two)."""
+    table1 = [r for r in reqs if r.id.startswith("R") and r.met is not None]
+    if len(table1) < 2:
+        return []
+    ids = [r.id for r in table1]
+    missing = [f"R{i}" for i in range(1, 7) if f"R{i}" not in ids]
+    note = None if not missing else f"{', '.join(missing)} not assessed: the joint row is over {', '.join(ids)}"
+    return [Requirement("R1-R6", "all of them in one run", " and ".join(ids),
+                        np.logical_and.reduce([r.met for r in table1]), note, ())]
 
 
 def _spin_target_rpm(batch: Batch) -> tuple[np.ndarray, str]:

@@ -1,7 +1,8 @@
 """Seeded sensor models as flown: rate gyro, magnetometer, Sun sensor and an optional star tracker.
 
 Each sensor is a frozen parameter dataclass (a scenario section: ``[gyro]``,
-``[magnetometer]``, ``[sun_sensor]``, ``[star_tracker]``) and a small object
+``[magnetometer]``, ``[sun_sensor]``, ``[star_tracker]`` and ``[star_tracker_2]``, the
+star tracker's two heads) and a small object
 that owns its random state (the gyro's bias too). ``perfect=True`` returns
 the truth exactly and draws no random numbers.
 
@@ -28,14 +29,16 @@ from aosat_mj.sensors.magnetometer import (
     COIL_COUPLING_DEFAULT, MAGNETOMETER_FROM_COILS_M, Magnetometer, MagnetometerParams,
 )
 from aosat_mj.sensors.mounting import dipole_coupling_t_per_am2, mounting_matrix, rotation_matrix
-from aosat_mj.sensors.star_tracker import ARCSEC_RAD, StarTracker, StarTrackerParams
+from aosat_mj.sensors.star_tracker import (
+    ARCSEC_RAD, STAR_TRACKER_SECTIONS, SecondStarTrackerParams, StarSolution, StarTracker, StarTrackerParams,
+)
 from aosat_mj.sensors.suite import SensorSuite
 from aosat_mj.sensors.sun_sensor import SUN_SENSOR_KINDS, SunSensor, SunSensorParams
 
 __all__ = [
     "ARCSEC_RAD", "COIL_COUPLING_DEFAULT", "GYRO_MISALIGNMENT_SIGMA_DEFAULT", "GYRO_NOISE_DENSITY_DEFAULT",
     "GYRO_RATE_RANDOM_WALK_DEFAULT", "GYRO_SCALE_FACTOR_SIGMA_DEFAULT", "MAGNETOMETER_FROM_COILS_M",
-    "SUN_SENSOR_KINDS", "Gyro", "GyroParams", "Magnetometer", "MagnetometerParams", "SensorSuite",
-    "StarTracker", "StarTrackerParams", "SunSensor", "SunSensorParams", "dipole_coupling_t_per_am2",
-    "mounting_matrix", "rotation_matrix",
+    "STAR_TRACKER_SECTIONS", "SUN_SENSOR_KINDS", "Gyro", "GyroParams", "Magnetometer", "MagnetometerParams",
+    "SecondStarTrackerParams", "SensorSuite", "StarSolution", "StarTracker", "StarTrackerParams", "SunSensor",
+    "SunSensorParams", "dipole_coupling_t_per_am2", "mounting_matrix", "rotation_matrix",
 ]

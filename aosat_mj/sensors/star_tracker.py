@@ -1,18 +1,29 @@
-"""Optional star tracker: the attitude of the body relative to ECI, when the sky allows.
+"""Optional star-tracker heads: the attitude of the body relative to ECI, when the sky allows.
 
-A solution is due every ``update_period_s`` (the first at the first read).
-A due solution is given unless the body turns faster than
-``max_rate_rad_s`` (the stars smear), the Sun is within
+Up to two heads (sections ``[star_tracker]`` and ``[star_tracker_2]``), each
+with its own boresight, accuracy, rate limit, exclusions, update period and
+random stream: each is an independent measurement, and the flight software
+fuses them as such.
+
+A head's solution is due every ``update_period_s`` (the first at the first
+read). A due solution is given unless the stars turn across the boresight
+faster than ``max_rate_rad_s`` (they smear across the detector: the rate
+across the boresight, |omega - (omega . z_T) z_T|, not |omega|, since a
+turn about the boresight only rolls the star field about the image's
+centre; a head on the spin axis of a 1 rpm spin keeps its solution), the
+Sun is within
 ``sun_exclusion_rad`` of the boresight (in sunlight), or the Earth's disc,
 widened by ``earth_limb_exclusion_rad``, comes within that of it. The
 Moon is not modelled. The error is a small rotation drawn in the tracker
 frame T (z_T the boresight): sigma_cross N(0, 1) about x_T and y_T, and
 sigma_roll N(0, 1) about the boresight, applied on the body side:
-R_BI,measured = R_BI exp([e_B]x), e_B = R_BT e_T.
+R_BI,measured = R_BI exp([e_B]x), e_B = R_BT e_T. The head's mounting is
+known exactly (no alignment error is drawn): the flight software turns the
+head's q_TI into q_BI with the same R_BT.
 
 Defaults: Blue Canyon Technologies NST (Nano Star Tracker) class, from its
 data sheet: 6 arcsec cross-boresight and 40 arcsec about the boresight
-(1 sigma). The rate limit, 1 deg/s, is the slew rate at which a
+(1 sigma). The rate limit, 1 deg/s across the boresight, is the slew rate at which a
 nanosatellite tracker of the Sinclair ST-16 class is designed to keep its
 solution (Enright, Sinclair and Dzamba, "The things you can't ignore:
 evolving a sub-arcsecond star tracker", AIAA/USU Conference on Small
@@ -25,36 +36,66 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
 from aosat_mj.errors import require
 from aosat_mj.keys import check_fields
+from aosat_mj.limits import STAR_TRACKER_SECTIONS
 from aosat_mj.sensors.mounting import check_perfect, unit3
 
 ARCSEC_RAD = math.pi / (180.0 * 3600.0)  # [rad] one second of arc
 
+class StarSolution(NamedTuple):
+    """One head's solution: which head, the attitude it measured, and its boresight.
+
+    ``q_bi_wxyz`` is B relative to ECI (scalar first, w >= 0);
+    ``boresight_body`` is the head's boresight, a unit vector in B (its mounting,
+    known by design), across which its error is smallest.
+    """
+
+    head: int
+    q_bi_wxyz: np.ndarray
+    boresight_body: tuple[float, float, float]
+
 
 @dataclass(frozen=True)
 class StarTrackerParams:
-    """Star tracker: accuracy, boresight, rate limit, exclusions, update period (off by default)."""
+    """A star-tracker head: accuracy, boresight, rate limit, exclusions, update period (off by default)."""
 
     enabled: bool = False
     cross_boresight_sigma_rad: float = 6.0 * ARCSEC_RAD  # [rad] 1 sigma about each axis across the boresight
     roll_sigma_rad: float = 40.0 * ARCSEC_RAD  # [rad] 1 sigma about the boresight
     # Unit, B: the -z end face, which looks at the zenith when z points to nadir.
     boresight_body: tuple[float, float, float] = (0.0, 0.0, -1.0)
-    max_rate_rad_s: float = math.radians(1.0)  # [rad/s] no solution above this body rate
+    max_rate_rad_s: float = math.radians(1.0)  # [rad/s] no solution above this rate across the boresight
     sun_exclusion_rad: float = math.radians(45.0)  # [rad] half-angle about the Sun
     earth_limb_exclusion_rad: float = math.radians(20.0)  # [rad] beyond the Earth's angular radius
     update_period_s: float = 1.0  # [s] one solution per period
     perfect: bool = False
 
+    SECTION: ClassVar[str] = STAR_TRACKER_SECTIONS[0]
+
     def __post_init__(self):
-        require(isinstance(self.enabled, bool), "star_tracker.enabled", self.enabled, "true or false")
-        check_fields("star_tracker", self)
-        object.__setattr__(self, "boresight_body", unit3(self.boresight_body, "star_tracker.boresight_body"))
-        check_perfect("star_tracker", self.perfect)
+        section = self.SECTION
+        require(isinstance(self.enabled, bool), f"{section}.enabled", self.enabled, "true or false")
+        check_fields(section, self)
+        object.__setattr__(self, "boresight_body", unit3(self.boresight_body, f"{section}.boresight_body"))
+        check_perfect(section, self.perfect)
+
+
+@dataclass(frozen=True)
+class SecondStarTrackerParams(StarTrackerParams):
+    """The second head (``[star_tracker_2]``): by default on the +x face, the spin axis.
+
+    In the 1 rpm spin about x the first head's sky turns across its boresight at
+    6 deg/s; this one's turns about it. Off by default.
+    """
+
+    boresight_body: tuple[float, float, float] = (1.0, 0.0, 0.0)
+
+    SECTION: ClassVar[str] = STAR_TRACKER_SECTIONS[1]
 
 
 def tracker_axes(boresight) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
@@ -92,17 +133,20 @@ def quat_from_matrix_wxyz(rot) -> tuple[float, float, float, float]:
 
 
 class StarTracker:
-    """A seeded star tracker.
+    """A seeded star-tracker head.
 
     Parameters
     ----------
     params : StarTrackerParams
     rng : numpy.random.Generator
         3 normals per ``read``, whether a solution comes or not; none when perfect.
+    head : int
+        Its index among the heads (``StarSolution.head``).
     """
 
-    def __init__(self, params: StarTrackerParams, rng: np.random.Generator):
+    def __init__(self, params: StarTrackerParams, rng: np.random.Generator, head: int = 0):
         self.params = params
+        self.head = head
         self._rng = rng
         self._axes = tracker_axes(params.boresight_body)
         self._t_next = -math.inf  # [s] when the next solution is due
@@ -110,7 +154,7 @@ class StarTracker:
 
     def read(self, t_s: float, rot_bi, omega_body_rad_s, sun_body, eclipse: bool, nadir_body,
              earth_angular_radius_rad: float):
-        """One read: the measured attitude, or None (not due, too fast, blinded).
+        """One read: the head's solution, or None (not due, too fast across the boresight, blinded).
 
         Parameters
         ----------
@@ -129,8 +173,8 @@ class StarTracker:
 
         Returns
         -------
-        ndarray of shape (4,) or None
-            q_BI (w, x, y, z), w >= 0, with the tracker's error; None without a solution.
+        StarSolution or None
+            q_BI (w, x, y, z), w >= 0, with the head's error; None without a solution.
         """
         p = self.params
         z = None if p.perfect else self._rng.standard_normal(3).tolist()
@@ -142,9 +186,10 @@ class StarTracker:
         start = t_s if self._t_next == -math.inf else self._t_next
         self._t_next = start + (math.floor((t_s - start + tol) / period) + 1) * period
         wx, wy, wz = _floats3(omega_body_rad_s)
-        if wx * wx + wy * wy + wz * wz > p.max_rate_rad_s * p.max_rate_rad_s:
-            return None
         bx, by, bz = p.boresight_body
+        along = wx * bx + wy * by + wz * bz
+        if wx * wx + wy * wy + wz * wz - along * along > p.max_rate_rad_s * p.max_rate_rad_s:
+            return None
         if not eclipse:
             sx, sy, sz = _floats3(sun_body)
             if bx * sx + by * sy + bz * sz > self._cos_sun:
@@ -157,7 +202,7 @@ class StarTracker:
         if z is not None:
             q = _perturb(q, self._axes, (p.cross_boresight_sigma_rad * z[0],
                                          p.cross_boresight_sigma_rad * z[1], p.roll_sigma_rad * z[2]))
-        return np.array(q)
+        return StarSolution(self.head, np.array(q), p.boresight_body)
 
     def reset_schedule(self) -> None:
         """Make the next read's solution due (as after a restart of the tracker)."""

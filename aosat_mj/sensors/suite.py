@@ -6,30 +6,31 @@ import numpy as np
 
 from aosat_mj.sensors.gyro import Gyro
 from aosat_mj.sensors.magnetometer import Magnetometer
+from aosat_mj.limits import STAR_TRACKER_SECTIONS
 from aosat_mj.sensors.star_tracker import StarTracker
 from aosat_mj.sensors.sun_sensor import SunSensor
 from controllers.base import SensorReadings
 
 
 class SensorSuite:
-    """The gyro, magnetometer, Sun sensor and (optional) star tracker of a scenario.
+    """The gyro, magnetometer, Sun sensor and (optional) star-tracker heads of a scenario.
 
-    Four streams are spawned from ``np.random.SeedSequence(seed)`` in a fixed
-    order (gyro, magnetometer, Sun sensor, star tracker): a run is a pure
-    function of its seed, the first three streams are those of the suite
-    before the star tracker, and one sensor's settings cannot shift
-    another's noise. The star tracker is built only when enabled
-    (``scenario.star_tracker``).
+    One stream per sensor is spawned from ``np.random.SeedSequence(seed)`` in a
+    fixed order (gyro, magnetometer, Sun sensor, then the heads in
+    ``STAR_TRACKER_SECTIONS`` order). A child of ``spawn(n)`` depends only on its
+    index, so a run is a pure function of its seed, the suite's first streams
+    are those it had before a head was added, and one sensor's settings cannot
+    shift another's noise. A head is built only when enabled.
     """
 
     def __init__(self, scenario, seed: int):
-        seeds = np.random.SeedSequence(seed).spawn(4)
+        seeds = np.random.SeedSequence(seed).spawn(3 + len(STAR_TRACKER_SECTIONS))
         self.gyro = Gyro(scenario.gyro, np.random.default_rng(seeds[0]))
         self.magnetometer = Magnetometer(scenario.magnetometer, np.random.default_rng(seeds[1]))
         self.sun_sensor = SunSensor(scenario.sun_sensor, np.random.default_rng(seeds[2]))
-        tracker = scenario.star_tracker
-        self.star_tracker = (StarTracker(tracker, np.random.default_rng(seeds[3]))
-                             if tracker.enabled else None)
+        heads = [getattr(scenario, section) for section in STAR_TRACKER_SECTIONS]
+        self.star_trackers = tuple(StarTracker(p, np.random.default_rng(seeds[3 + i]), head=i)
+                                   for i, p in enumerate(heads) if p.enabled)
 
     def read(self, *, t_s: float, omega_body_rad_s, b_body_t, sun_body, eclipse: bool,
              wheel_speed_rad_s: float, dt_s: float, rot_bi, nadir_body,
@@ -53,7 +54,7 @@ class SensorSuite:
         dt_s : float
             The control period [s] (the gyro's sample period).
         rot_bi : ndarray (3, 3)
-            True rotation body to ECI (the star tracker's truth).
+            True rotation body to ECI (the star trackers' truth).
         nadir_body : ndarray (3,)
             True unit direction to the Earth's centre, body axes.
         earth_angular_radius_rad : float
@@ -62,9 +63,12 @@ class SensorSuite:
             Dipole the coils carried over the last control period [A m^2], body axes.
         """
         sun_meas, sun_valid = self.sun_sensor.read(sun_body, eclipse)
-        tracker = self.star_tracker
-        q_star = None if tracker is None else tracker.read(
-            t_s, rot_bi, omega_body_rad_s, sun_body, eclipse, nadir_body, earth_angular_radius_rad)
+        solutions = ()
+        for head in self.star_trackers:
+            solution = head.read(t_s, rot_bi, omega_body_rad_s, sun_body, eclipse, nadir_body,
+                                 earth_angular_radius_rad)
+            if solution is not None:
+                solutions += (solution,)
         return SensorReadings(t_s, self.gyro.read(omega_body_rad_s, dt_s),
                               self.magnetometer.read(b_body_t, dipole_body_am2),
-                              sun_meas, sun_valid, wheel_speed_rad_s, q_star)
+                              sun_meas, sun_valid, wheel_speed_rad_s, solutions)

@@ -16,7 +16,7 @@ Once per control step, ``AttitudeDetermination.update``:
    gyro (its mean over the step, exact for a constant rate: at a 35 rpm tumble a
    step turns 0.37 rad); the covariance and the measurement updates every
    ``period_s``: the Sun when valid, the field always (so through eclipse on the
-   magnetometer and gyro alone), the star tracker when it has a solution.
+   magnetometer and gyro alone), each star-tracker head that has a solution.
 3. **Checks its health** after each update: ``AD_DIVERGED`` when the state or
    covariance is not finite, an attitude 3-sigma exceeds ``diverged_sigma3_rad``, or
    the mean normalised innovation squared per degree of freedom over the last
@@ -188,9 +188,9 @@ class AttitudeDetermination:
             mag_r = b_ref_eci_t.tolist()
             if all(map(math.isfinite, mag_b + mag_r)) and any(mag_b) and any(mag_r):
                 vectors.append((mag_b, mag_r, p.magnetometer_sigma_rad))
-        star = readings.q_star_bi_wxyz
-        attitude = None if star is None else (star.tolist(), p.star_tracker_sigma_rad)
-        nis, dof = f.update(vectors, attitude)
+        attitudes = [(s.q_bi_wxyz.tolist(), s.boresight_body, p.star_tracker_sigma_rad,
+                      p.star_tracker_roll_sigma_rad) for s in readings.star_solutions]
+        nis, dof = f.update(vectors, attitudes)
         self.last_nis = (nis, dof)
         if dof:
             window = self._window

@@ -47,8 +47,10 @@ symmetrised, and reset at once (the reset below):
     Only the two components across h carry information, so the residual is taken
     in a tangent basis (e1, e2, h): y = (e1 . b, e2 . b), H = [[-e2^T, 0], [e1^T, 0]],
     R = sigma^2 I2, sigma [rad] the error about each axis across the line of sight;
-  * a quaternion (star tracker) q_meas = q_true (x) exp(v / 2): y = 2 vec(q_hat^* q_meas)
-    (as a rotation vector), H = [I3, 0], R = sigma^2 I3.
+  * a quaternion (a star-tracker head) q_meas = q_true (x) exp(v / 2): y = 2 vec(q_hat^* q_meas)
+    (as a rotation vector), H = [I3, 0], R = sigma_c^2 (I - z z^T) + sigma_r^2 z z^T with z
+    the head's boresight in B, sigma_c its error across the boresight and sigma_r about it.
+    Heads are independent measurements: their information adds.
 Reset: q_hat <- q_hat (x) exp(dtheta_hat / 2), beta_hat <- beta_hat + dbeta_hat,
 and the error state back to zero (the covariance is unchanged to first order).
 
@@ -219,8 +221,8 @@ class MultiplicativeEKF:
         p[3:, :3] = p[:3, 3:].T
         self._start_interval()
 
-    def update(self, vectors=(), attitude=None) -> tuple[float, int]:
-        """One measurement update on unit vectors and, optionally, a measured attitude.
+    def update(self, vectors=(), attitudes=()) -> tuple[float, int]:
+        """One measurement update on unit vectors and measured attitudes.
 
         All the measurements act on the attitude error alone (H = [H_theta, 0], R
         diagonal), so the update is done in three dimensions: with the information
@@ -240,14 +242,16 @@ class MultiplicativeEKF:
         vectors : sequence of (b_meas_body, r_ref_eci, sigma_rad)
             Unit vectors measured in body axes (3 floats), their references (ECI) and
             their errors about each axis across the line of sight [rad].
-        attitude : (q_meas_bi_wxyz, sigma_rad) or None
-            A measured attitude (star tracker) and its error per body axis [rad].
+        attitudes : sequence of (q_meas_bi_wxyz, boresight_body, sigma_cross_rad, sigma_roll_rad)
+            Measured attitudes (star-tracker heads): q_BI (4 floats), the head's
+            unit boresight in B, and its errors across and about it [rad]. With
+            equal sigmas the boresight does not matter.
 
         Returns
         -------
         (nis, dof)
             The normalised innovation squared of the update and its degrees of
-            freedom (2 per vector, 3 for an attitude); (0.0, 0) when given nothing.
+            freedom (2 per vector, 3 per attitude); (0.0, 0) when given nothing.
         """
         j = [0.0] * 9
         g = [0.0, 0.0, 0.0]
@@ -270,14 +274,17 @@ class MultiplicativeEKF:
                 for k in range(3):
                     j[3 * i + k] += wt * ((i == k) - h[i] * h[k])
             dof += 2
-        if attitude is not None:
-            q_meas, sigma = attitude
+        for q_meas, z, sigma_cross, sigma_roll in attitudes:
             yv = rotvec_from_quat(qmul(qconj(q), tuple(q_meas)))
-            wt = 1.0 / (sigma * sigma)
+            # R^-1 = w_c I + (w_r - w_c) z z^T
+            w_c = 1.0 / (sigma_cross * sigma_cross)
+            dw = 1.0 / (sigma_roll * sigma_roll) - w_c
+            yz = yv[0] * z[0] + yv[1] * z[1] + yv[2] * z[2]
             for i in range(3):
-                g[i] += wt * yv[i]
-                j[4 * i] += wt
-            yry += wt * (yv[0] ** 2 + yv[1] ** 2 + yv[2] ** 2)
+                g[i] += w_c * yv[i] + dw * yz * z[i]
+                for k in range(3):
+                    j[3 * i + k] += (i == k) * w_c + dw * z[i] * z[k]
+            yry += w_c * (yv[0] ** 2 + yv[1] ** 2 + yv[2] ** 2) + dw * yz * yz
             dof += 3
         if not dof:
             return 0.0, 0
@@ -316,8 +323,8 @@ class MultiplicativeEKF:
         return self.update(((b_meas_body, r_ref, sigma_rad),))[0]
 
     def update_attitude(self, q_meas_bi_wxyz, sigma_rad: float) -> float:
-        """``update`` on one measured attitude q_bi; returns its NIS (3 degrees of freedom)."""
-        return self.update((), (q_meas_bi_wxyz, sigma_rad))[0]
+        """``update`` on one measured attitude q_bi, sigma_rad about every axis; its NIS (3 dof)."""
+        return self.update((), ((q_meas_bi_wxyz, (0.0, 0.0, 1.0), sigma_rad, sigma_rad),))[0]
 
     def attitude_sigma3_now(self) -> tuple[float, float, float] | None:
         """3-sigma [rad] of the attitude error about today's body axes, or None when unturned.

@@ -70,7 +70,10 @@ class EstimatorParams:
     magnetometer_sigma_rad: float = math.radians(2.0)  # [rad] per axis across the field
     # [rad] per axis across the line of sight: the coarse Sun sensors' 3 deg
     sun_sensor_sigma_rad: float = math.radians(3.0)
-    star_tracker_sigma_rad: float = 1e-4  # [rad] per body axis (~20 arcsec)
+    # [rad] a star-tracker head's error across its boresight and about it (1 sigma): the
+    # NST class's data sheet, 6 and 40 arcsec.
+    star_tracker_sigma_rad: float = 6.0 * math.pi / (180.0 * 3600.0)
+    star_tracker_roll_sigma_rad: float = 40.0 * math.pi / (180.0 * 3600.0)
     initial_bias_sigma_rad_s: float = _BIAS_STABILITY_RAD_S  # [rad/s] per axis, 1 sigma
     # [rad] added in quadrature per axis to the static solution's attitude covariance.
     initial_attitude_sigma_rad: float = 0.0
@@ -92,6 +95,7 @@ class EstimatorParams:
         "gyro_misalignment_sigma_rad": Bound(0.0, 0.1, why="0: not estimated"),
         "initial_attitude_sigma_rad": Bound(0.0, math.pi),
         "magnetometer_sigma_rad": _SIGMA, "sun_sensor_sigma_rad": _SIGMA, "star_tracker_sigma_rad": _SIGMA,
+        "star_tracker_roll_sigma_rad": _SIGMA,
         "fine_sigma3_rad": Bound(_MIN_SIGMA_RAD, math.pi),
         "initial_bias_sigma_rad_s": Bound(0.0, _MAX_BIAS_RAD_S, low_open=True),
         "period_s": POSITIVE,
