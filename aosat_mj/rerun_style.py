@@ -193,11 +193,14 @@ def blueprint(paths: set[str]) -> rrb.Blueprint:
     ]
     estimation = [
         view("Attitude error and its 3 sigma [deg]", "timeseries/estimation/attitude_error_deg",
-             "timeseries/estimation/attitude_sigma3_deg", "timeseries/estimation/attitude_minus_sigma3_deg"),
-        view("Rate error [rad/s]", "timeseries/estimation/rate_error"),
+             "timeseries/estimation/attitude_error_deg_sigma3",
+             "timeseries/estimation/attitude_error_deg_minus_sigma3"),
+        view("Rate error and its 3 sigma [rad/s]", "timeseries/estimation/rate_error",
+             "timeseries/estimation/rate_error_sigma3", "timeseries/estimation/rate_error_minus_sigma3"),
         view("Gyro bias, estimated and true [rad/s]", "timeseries/estimation/bias_est",
              "timeseries/estimation/bias_true"),
         view("Attitude determination status", "timeseries/estimation/status"),
+        view("Time since the last star-tracker solution [s]", "timeseries/estimation/star_gap_s"),
     ]
     main, extra = [v for v in main if v], [v for v in extra if v]
     estimation = [v for v in estimation if v]

@@ -80,10 +80,11 @@ import rerun as rr
 from aosat_mj.errors import one_line
 from aosat_mj.recording import atomic_write
 from aosat_mj.records import STEP_CHANGE_KEYS, change_rows
+from aosat_mj.rerun_estimation import log_estimation
 from aosat_mj.rerun_style import (  # noqa: F401 (the helpers are re-exported for callers)
     DISTURBANCE_SERIES, MAX_FRAMES_3D, MAX_SERIES_POINTS, MOMENTUM_SERIES, PRINCIPAL_AXES_STYLE, PRINCIPAL_AXIS_SCALE,
-    LEGEND_MARKDOWN, RECORD_SHAPES, REGOLITH_RGB, TIMELINE, XYZ_COLORS, blueprint, decimation_indices, principal_axes_body,
-    rotation_z_to_xyzw, speed_colors_rgb, wxyz_to_xyzw,
+    LEGEND_MARKDOWN, RECORD_SHAPES, REGOLITH_RGB, TIMELINE, XYZ_COLORS, blueprint, decimation_indices,
+    principal_axes_body, rotation_z_to_xyzw, speed_colors_rgb, wxyz_to_xyzw,
 )
 from aosat_mj.rotations import quat_mul_wxyz
 
@@ -396,7 +397,7 @@ def _log_series(w: _Writer, a: Mapping[str, np.ndarray], mode_names: Sequence[st
                      [f"{name} {c} [N m]" for c in xyz], shades)
     if "mode" in a:
         _log_mode(w, a["mode"], mode_names)
-    _log_estimation(w, a)
+    log_estimation(w, a)
     for key, (name, color) in MOMENTUM_SERIES.items():
         if key in a:
             w.series(f"timeseries/momentum/{name}", np.linalg.norm(a[key], axis=1),
@@ -423,32 +424,6 @@ def _log_series(w: _Writer, a: Mapping[str, np.ndarray], mode_names: Sequence[st
     if "major_axis_tilt_deg" in a:
         w.series("timeseries/mass/major_axis_tilt_deg", a["major_axis_tilt_deg"],
                  ["major axis from x_b [deg]"], [PRINCIPAL_AXES_STYLE[2][1]])
-
-
-def _log_estimation(w: _Writer, a: Mapping[str, np.ndarray]) -> None:
-    """The attitude determination: its errors against the truth beside the 3-sigma it claims."""
-    xyz = ["x", "y", "z"]
-    faint = [tuple(int(c + 0.55 * (255 - c)) for c in color) for color in XYZ_COLORS]
-    if "attitude_error_body_rad" in a:
-        w.series("timeseries/estimation/attitude_error_deg", np.rad2deg(a["attitude_error_body_rad"]),
-                 [f"error {c} [deg]" for c in xyz], XYZ_COLORS)
-    if "attitude_sigma3_rad" in a:
-        sigma3 = np.rad2deg(a["attitude_sigma3_rad"].astype(float))
-        w.series("timeseries/estimation/attitude_sigma3_deg", sigma3, [f"+3 sigma {c} [deg]" for c in xyz], faint)
-        w.series("timeseries/estimation/attitude_minus_sigma3_deg", -sigma3,
-                 [f"-3 sigma {c} [deg]" for c in xyz], faint)
-    if "rate_error_body_rad_s" in a:
-        w.series("timeseries/estimation/rate_error", a["rate_error_body_rad_s"],
-                 [f"rate error {c} [rad/s]" for c in xyz], XYZ_COLORS)
-    if "gyro_bias_est_rad_s" in a:
-        w.series("timeseries/estimation/bias_est", a["gyro_bias_est_rad_s"],
-                 [f"bias estimate {c} [rad/s]" for c in xyz], XYZ_COLORS)
-    if "gyro_bias_rad_s" in a:
-        w.series("timeseries/estimation/bias_true", a["gyro_bias_rad_s"],
-                 [f"true bias {c} [rad/s]" for c in xyz], faint)
-    if "ad_status" in a:
-        w.series("timeseries/estimation/status", a["ad_status"].astype(np.int64),
-                 ["status (0 none, 1 coarse, 2 fine, 3 diverged)"], [(40, 40, 40)], step=True)
 
 
 def _mode_name(k: int, mode_names: Sequence[str]) -> str:

@@ -503,3 +503,25 @@ def test_the_3d_view_draws_only_a_handful_of_labels(full_rrd):
     assert drawn == {"world/body/b_field", "world/body/sun", "world/body/nadir"}
     assert {"world/body/axes", "world/eci_axes", "world/orbit/axes", "world/body/principal_axes"} <= hidden
     assert "legend" in chunks
+
+
+def test_estimation_tab_shows_each_error_beside_its_3_sigma_and_the_star_gap(tmp_path):
+    records = spin_records(n=60, particles=False)
+    records["rate_error_body_rad_s"] = 1e-4 * np.ones((60, 3))
+    records["rate_sigma3_rad_s"] = 3e-4 * np.ones((60, 3))
+    records["attitude_error_body_rad"] = 1e-3 * np.ones((60, 3))
+    records["attitude_sigma3_rad"] = 3e-3 * np.ones((60, 3))
+    records["star_gap_s"] = np.arange(60) % 7 * 1.0
+    write_rrd(tmp_path / "est.rrd", records, GEOMETRY)
+    chunks = read_chunks(tmp_path / "est.rrd")
+    for entity in ("rate_error", "rate_error_sigma3", "rate_error_minus_sigma3", "attitude_error_deg",
+                   "attitude_error_deg_sigma3", "attitude_error_deg_minus_sigma3", "star_gap_s"):
+        assert f"timeseries/estimation/{entity}" in chunks, entity
+    # An estimator that gives no rate 3-sigma (zeros) and no head fitted (inf): no band, no gap.
+    records["rate_sigma3_rad_s"][:] = 0.0
+    records["star_gap_s"][:] = np.inf
+    write_rrd(tmp_path / "none.rrd", records, GEOMETRY)
+    chunks = read_chunks(tmp_path / "none.rrd")
+    assert "timeseries/estimation/rate_error" in chunks
+    assert "timeseries/estimation/rate_error_sigma3" not in chunks
+    assert "timeseries/estimation/star_gap_s" not in chunks
