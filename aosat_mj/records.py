@@ -103,6 +103,9 @@ STEP_FIELDS: dict[str, Field] = {
     "gyro_bias_sigma3_rad_s": Field((3,), "3-sigma bias error the estimator claims [rad/s]"),
     "rate_sigma3_rad_s": Field((3,), "3-sigma rate error the estimator claims, body axes [rad/s]; 0 when "
                                      "it gives none"),
+    "gyro_sensitivity_est": Field((3, 3), "estimated gyro sensitivity error K, reading (I + K) omega + bias: "
+                                          "scale factors on the diagonal, misalignments off it [-]; 0 when "
+                                          "the filter does not carry it"),
     "ad_status": Field((), "attitude determination's status", np.int8, AD_STATUS_NAMES),
     "star_gap_s": Field((), "time since the last star-tracker solution from any head, since the start "
                             "before the first [s]; inf with no head fitted"),

@@ -525,6 +525,8 @@ class Simulator:
         rec["attitude_sigma3_rad"][i] = nav.attitude_sigma3_rad
         rec["gyro_bias_sigma3_rad_s"][i] = nav.bias_sigma3_rad_s
         rec["rate_sigma3_rad_s"][i] = nav.rate_sigma3_rad_s if nav.rate_sigma3_rad_s is not None else ZERO3
+        if nav.gyro_sensitivity is not None:  # 0 (as preallocated) when not carried
+            rec["gyro_sensitivity_est"][i] = nav.gyro_sensitivity
         rec["ad_status"][i] = nav.status
         rec["star_gap_s"][i] = s.t - self._star_t_s
         rec["r_eci_m"][i] = s.r_eci

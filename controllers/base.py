@@ -71,6 +71,9 @@ class Navigation(NamedTuple):
     bias_sigma3_rad_s: np.ndarray  # [rad/s] 3-sigma of the bias estimate
     status: int = AD_FINE  # AD_NONE, AD_COARSE, AD_FINE or AD_DIVERGED
     rate_sigma3_rad_s: np.ndarray | None = None  # [rad/s] 3-sigma of omega_body_rad_s; None: not given
+    # [-] estimated gyro sensitivity error K (3, 3), omega_meas = (I + K) omega + bias: its
+    # diagonal the scale factors, the rest the misalignments; None when the filter does not carry it
+    gyro_sensitivity: np.ndarray | None = None
 
     @property
     def omega_bo_body_rad_s(self) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Two star-tracker heads fused in the filter: a 1 rpm spin in which the Earth blinds each head in turn.
+"""Two star-tracker heads fused in the filter: a 1 rpm spin in which the Earth blinds each head in turn,
+and the recommended design flown.
 
 The truth is kinematic (``estimation_truth``): the body spins at 1 rpm about x, and
 x stays fixed in ECI, in the plane of a 400 km circular orbit. A head on +x and one
@@ -20,9 +21,12 @@ Requirement 1 (rates to 1e-3 rad/s) is asserted on the 99th percentile after
 import math
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
+from aosat_mj.config import load_scenario
 from aosat_mj.sensors import SecondStarTrackerParams, StarTracker, StarTrackerParams
+from aosat_mj.simulator import Simulator
 from controllers.base import SensorReadings
 from controllers.estimation import AttitudeDetermination, EstimatorParams
 from estimation_truth import ORBIT_RATE_RAD_S, SPIN_RATE_RAD_S, attitude_error_body, kinematic_truth
@@ -102,3 +106,17 @@ def test_one_head_alone_loses_requirement_2_in_its_gap():
     due = np.isclose(t % 1.0, 0.0) | np.isclose(t % 1.0, 1.0)
     assert np.diff(np.flatnonzero(seen[due, 1])).max() > 2400  # [s] its longest gap
     assert att[t >= 10.0].max() > 1e-3
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_recommended_design_flown_learns_the_gyro_and_meets_requirements_1_and_2(seed):
+    # The `spin` scenario (nominal, spin-up at 10 s, 1 rpm) for 20 minutes on the recommended
+    # design: the spin-up's changing rate separates K omega from the bias, and the spin axis's
+    # column of K (its scale factor and the two misalignments into y and z) converges to the
+    # drawn truth within a tenth of the prior's 1 sigma (5.8e-4; 4 seeds gave at most 2.7e-4).
+    sim = Simulator(load_scenario("spin", ["scenario.design=recommended"], duration_s=1200.0, seed=seed))
+    result = sim.run()
+    k_true = np.asarray(sim.sensors.gyro.mounting) - np.eye(3)
+    k_est = result.records["gyro_sensitivity_est"][-1]
+    np.testing.assert_allclose(k_est[:, 0], k_true[:, 0], rtol=0, atol=0.1 * MISALIGNMENT_SIGMA)
+    assert result.summary["rate_knowledge_met"] and result.summary["attitude_knowledge_met"]

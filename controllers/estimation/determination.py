@@ -254,7 +254,8 @@ class AttitudeDetermination:
             np.array((vx + w * tx - y * tz + z * ty, vy + w * ty - z * tx + x * tz,
                       vz + w * tz - x * ty + y * tx)),
             np.array(q), self._bias, self._attitude_sigma3(f), self._bias_sigma3, self.status,
-            self._rate_sigma3(f, rate))
+            self._rate_sigma3(f, rate),
+            None if f is None or f.sensitivity is None else np.array(f.sensitivity).reshape(3, 3))
 
     def _attitude_sigma3(self, f) -> np.ndarray:
         """The attitude 3-sigma about the current body axes (turned since the last update)."""
