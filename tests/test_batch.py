@@ -357,6 +357,41 @@ def test_shipped_sweeps_resolve_in_full_and_quick():
     assert build_flight_software(spin).manager.spin_rate_rpm == spin.spin.spin_rate_rpm != 1.0
 
 
+def test_mission_and_sensor_trade_fly_each_design_they_name():
+    # The mission: 40 runs on each of the paper's suite and the recommended design, every run's
+    # scenario built (a design's values under the run's own) and all six phases in one run.
+    mission = load_sweep("mission")
+    designs = [r.scenario.scenario.design for r in mission.runs]
+    assert designs == ["paper"] * 40 + ["recommended"] * 40
+    recommended = mission.runs[40].scenario
+    assert recommended.star_tracker.enabled and recommended.star_tracker_2.enabled
+    assert recommended.estimator.gyro_scale_factor_sigma > 0.0
+    assert not mission.runs[0].scenario.star_tracker.enabled
+    assert [e.action for e in recommended.events] == ["release", "mode", "mode"]
+    trade = load_sweep("sensor-trade")
+    assert len(trade.runs) == 40 * len(trade.resolved["grid"]["scenario.design"])
+    assert len(load_sweep("mission", quick=True).runs) == 2
+
+
+def test_runs_are_flown_round_robin_over_the_grid_points(tmp_path, monkeypatch):
+    # A batch stopped part-way has given each grid point its share; each run is still its index's.
+    order = []
+
+    class Stop(Exception):
+        pass
+
+    def record(todo, *args, **kwargs):
+        order.extend(spec.index for spec in todo)
+        raise Stop
+
+    monkeypatch.setattr(execution, "_execute", record)
+    sweep = {"sweep": {"scenario": "tumble", "runs": 3, "seed": 1, "duration_s": 1.0},
+             "grid": {"orbit.raan_deg": [0.0, 90.0]}}
+    with pytest.raises(Stop):
+        run_batch(sweep, tmp_path / "out", workers=1, progress=False)
+    assert order == [0, 3, 1, 4, 2, 5]
+
+
 def test_spin_mc_quick_runs_end_to_end(tmp_path, capsys):
     out = tmp_path / "spin"
     assert main(["batch", "spin-mc", "--quick", "--out", str(out), "--workers", "2"]) == 0

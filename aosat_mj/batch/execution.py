@@ -320,6 +320,10 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
             else:
                 docs[spec.index] = doc
         n_skipped = len(docs)
+        # Round robin over the grid points: a batch stopped part-way (and resumed later) has
+        # given every point its share. The order changes no run: each is its spec's alone.
+        runs = plan.resolved["runs"]
+        todo.sort(key=lambda spec: (spec.index % runs, spec.index // runs))
         workers = executors.n_workers
         validate_s = time.perf_counter() - t0
         stats = _run_todo(plan, out, todo, docs, executors, runner, progress, log, redone)
