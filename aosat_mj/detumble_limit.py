@@ -87,12 +87,18 @@ def momentum_bound_time_s(t_s: np.ndarray, b_norm_t: np.ndarray, h0_nms: float, 
     return float(t[k - 1] + tau)
 
 
-def detumble_limit(scenario: Scenario, max_orbits: float = 12.0) -> dict:
+def detumble_limit(scenario: Scenario, max_orbits: float = 12.0, *, wheel_parks: bool = False) -> dict:
     """The bound for ``scenario``'s initial tumble, field, orbit, inertia and coils.
+
+    ``wheel_parks``: the same argument for a law that also parks momentum in the
+    wheel: the coils need only bring |H| down to H_f plus the wheel's capacity,
+    its axial inertia times ``reaction_wheel.max_speed_rpm``, as the bus's rate
+    may end below the threshold with the rest in the rotor (along body x).
 
     Returns a dict: ``bound_time_s`` and ``bound_time_orbits`` (None when not
     within ``max_orbits``), ``h0_nms`` (|H| at t = 0, the true inertia and
-    rate, the wheel's share included), ``h_final_nms`` (J_max (omega_thr + n)),
+    rate, the wheel's share included), ``h_final_nms`` (J_max (omega_thr + n),
+    plus the wheel's capacity when it parks),
     ``max_dipole_am2`` (the true coils' per-axis limit, the smallest axis) and
     ``mean_field_t`` (mean |B| over the samples used).
     """
@@ -110,6 +116,8 @@ def detumble_limit(scenario: Scenario, max_orbits: float = 12.0) -> dict:
     j = sim.rigid_ledger.inertia_body_kgm2
     n = norm3(rows["omega_oi_eci_rad_s"][0])
     h_final = float(sym_eig3(j)[0][2]) * (RATE_LIMIT_RAD_S + n)
+    if wheel_parks:
+        h_final += sim.rigid_ledger.rotor_axial_kgm2 * scenario.reaction_wheel.max_speed_rpm * RAD_S_PER_RPM
     m_max = float(np.min(scenario.magnetorquer.max_dipole_am2))
     bound = momentum_bound_time_s(t, b_norm, h0, h_final, m_max)
     end = bound if bound is not None else t[-1]

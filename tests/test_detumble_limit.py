@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from aosat_mj.detumble_limit import momentum_bound_time_s
+from aosat_mj.config import load_scenario
+from aosat_mj.detumble_limit import detumble_limit, momentum_bound_time_s
 from controllers.momentum import MomentumBangBang, MomentumGains
 from law_inputs import readings
 
@@ -66,3 +67,14 @@ def test_greedy_law_attains_the_bound_in_a_body_fixed_field():
     assert sol.t_events[0][0] == pytest.approx(expected, rel=1e-6)
     # The direction never turns: the torque stays along -H.
     np.testing.assert_allclose(sol.y[:, -1] / np.linalg.norm(sol.y[:, -1]), omega0 / 3.0, atol=1e-9)
+
+
+def test_a_wheel_that_parks_momentum_lowers_the_bound_by_its_capacity():
+    # The `detumble` scenario (35 rpm on each axis, 0.2 A m^2): 3.06 orbits for the coils alone;
+    # a wheel that may end holding its capacity (2.4e-5 kg m^2 x 6000 rpm = 0.0151 N m s, 8 % of
+    # |H_0| = 0.183 N m s) leaves 2.73 orbits. Both to the 0.005 orbit the table quotes.
+    scenario = load_scenario("detumble")
+    coils, parked = detumble_limit(scenario), detumble_limit(scenario, wheel_parks=True)
+    assert coils["bound_time_orbits"] == pytest.approx(3.06, abs=0.005)
+    assert parked["bound_time_orbits"] == pytest.approx(2.73, abs=0.005)
+    assert parked["h_final_nms"] - coils["h_final_nms"] == pytest.approx(2.4e-5 * 6000 * math.pi / 30, rel=0.01)
