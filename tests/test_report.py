@@ -236,7 +236,11 @@ def test_probabilities_per_grid_point(tmp_path):
     assert points[1.0]["n"] == 3 and points[1.0]["requirements"]["R3"]["met"] == 2
     assert points[2.0]["n"] == 2 and points[2.0]["requirements"]["R3"]["met"] == 1
     assert points[2.0]["requirements"]["R3"]["ci95"] == list(rp.wilson_interval(1, 2))
-    assert "By grid point" in rp.render_markdown(report)
+    # The median of what ranks R3, over each point's finite values: (5.0, 5.5) and (7.0, 3.0).
+    assert points[1.0]["medians"]["out.detumble_time_orbits"] == 5.25
+    assert points[2.0]["medians"]["out.detumble_time_orbits"] == 5.0
+    text = rp.render_markdown(report)
+    assert "By grid point" in text and "Medians over each point's ok runs" in text
 
 
 # --------------------------------------------------------------------------

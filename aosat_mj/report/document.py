@@ -63,6 +63,11 @@ def build_report(batch: Batch) -> dict:
                  "runs": worst_cases(batch, spec, r.met)})
 
     if report["grid_axes"]:
+        # Beside each point's probabilities, the medians of what ranks each requirement
+        # and of the star tracker's availability.
+        ranked = list(dict.fromkeys(spec.column for r in reqs for spec in r.worst))
+        ranked += [c for c in metric_columns(batch) if c.startswith("out.star_unavailable_fraction")]
+        report["grid_median_columns"] = ranked
         groups: dict[tuple, list[int]] = {}
         for i in range(batch.n_rows):
             point = tuple(batch.columns[a][i] for a in report["grid_axes"])
@@ -74,6 +79,7 @@ def build_report(batch: Batch) -> dict:
                 "grid": {a: batch.columns[a][rows[0]] for a in report["grid_axes"]},
                 "n": len(rows),
                 "requirements": {r.id: probability(r.met, mask) for r in reqs},
+                "medians": {c: _median(batch.numeric(c)[mask & ok]) for c in ranked},
             })
 
     failed = [i for i, s in enumerate(status) if s != "ok"]
@@ -87,6 +93,12 @@ def build_report(batch: Batch) -> dict:
     if envelope.is_envelope(batch):
         report["envelope"] = envelope.envelope_document(batch)
     return report
+
+
+def _median(values: np.ndarray) -> float | None:
+    """The median of the finite values; None with none."""
+    finite = values[np.isfinite(values)]
+    return float(np.median(finite)) if finite.size else None
 
 
 def _hashable(value):

@@ -83,6 +83,13 @@ def render_markdown(report: dict) -> str:
         rows = [[_num(g["grid"][a]) for a in report["grid_axes"]] + [str(g["n"])]
                 + [_prob(g["requirements"][i]) for i in ids] for g in report["by_grid_point"]]
         lines += _table([a.removeprefix("grid.") for a in report["grid_axes"]] + ["runs"] + ids, rows)
+        columns = report.get("grid_median_columns") or []
+        if columns:
+            lines += ["", "Medians over each point's ok runs (null values left out):", ""]
+            rows = [[_num(g["grid"][a]) for a in report["grid_axes"]] + [_num(g["medians"][c]) for c in columns]
+                    for g in report["by_grid_point"]]
+            lines += _table([a.removeprefix("grid.") for a in report["grid_axes"]]
+                            + [c.removeprefix("out.") for c in columns], rows)
 
     lines += ["", "## Worst cases", ""]
     if not report["worst_cases"]:
