@@ -11,7 +11,7 @@ from controllers.base import (AD_COARSE, AD_DIVERGED, AD_FINE, AD_NONE, Navigati
 from controllers.estimation import (AttitudeDetermination, EstimatorParams, quest,
                                     quest_covariance)
 from estimation_truth import (FIELD_T, NOMINAL_RATE_RAD_S, SUN_ECI, attitude_error_body,
-                              fly_determination, kinematic_truth)
+                              fly_determination, kinematic_truth, readings_at)
 
 # A fine Sun sensor (0.5 deg) and a 5 deg field, as the status thresholds below are stated for.
 PARAMS = EstimatorParams(sun_sensor_sigma_rad=math.radians(0.5), magnetometer_sigma_rad=math.radians(5.0))
@@ -206,3 +206,44 @@ def test_parameters_accept_the_truth_oracle_and_store_floats():
     assert p.type == "truth" and isinstance(p.period_s, float) and p.divergence_window == 30
     with pytest.raises(ValueError, match=r"^control\.period_s = 0 is not allowed"):
         AttitudeDetermination(PARAMS, 0)
+
+
+def _star(q_true_wxyz, head=0, boresight=(0.0, 0.0, -1.0)):
+    from aosat_mj.sensors import StarSolution
+
+    return StarSolution(head, np.array(q_true_wxyz, float), boresight)
+
+
+def test_starts_from_a_star_solution_with_the_heads_covariance():
+    # The first reading with a solution starts the filter there, whatever the Sun and field:
+    # its attitude covariance is the head's, 6 arcsec across the boresight (-z) and 40 about it.
+    ad = AttitudeDetermination(EstimatorParams(), DT)
+    q = Rotation.from_rotvec([0.3, -0.2, 1.0])
+    q_wxyz = np.r_[q.as_quat()[3], q.as_quat()[:3]]
+    nav = ad.update(reading(0.0, valid=False)._replace(star_solutions=(_star(q_wxyz),)),
+                    np.array([2e-5, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), np.array([1.0, 0, 0, 0]), np.zeros(3))
+    assert nav.status == AD_FINE
+    np.testing.assert_allclose(ad.filter.q_bi, q_wxyz, rtol=0, atol=1e-15)
+    arcsec = math.pi / 648000.0
+    np.testing.assert_allclose(np.sqrt(np.diag(ad.filter.P)[:3]), [6 * arcsec, 6 * arcsec, 40 * arcsec], rtol=1e-12)
+
+
+def test_a_star_solution_between_scheduled_updates_is_used_when_it_comes():
+    # The filter starts on the Sun and field at t = 0 and updates them at 1, 2, ... s; the
+    # head's 1 Hz solutions come at 0.5, 1.5, ... s, off that schedule. Each is taken at its
+    # step: after 60 s the error is the head's (tens of microradians), not the field's
+    # (1e-2 rad, which it would stay at if the solutions waited for the schedule).
+    params = EstimatorParams(sun_sensor_sigma_rad=math.radians(0.5), magnetometer_sigma_rad=math.radians(5.0))
+    truth = truth_for(params, 60.0, seed=4)
+    ad = AttitudeDetermination(params, DT)
+    rng = np.random.default_rng(5)
+    for k, t in enumerate(truth.t_s):
+        readings = readings_at(truth, k)
+        if k % 10 == 5:
+            noisy = Rotation.from_quat(np.r_[truth.q_bi[k, 1:], truth.q_bi[k, 0]]) * Rotation.from_rotvec(
+                2e-5 * rng.standard_normal(3))
+            readings = readings._replace(star_solutions=(_star(np.r_[noisy.as_quat()[3], noisy.as_quat()[:3]]),))
+        nav = ad.update(readings, truth.b_ref_eci_t[k], truth.sun_ref_eci[k], np.array([1.0, 0, 0, 0]),
+                        np.zeros(3))
+    error = np.linalg.norm(attitude_error_body(nav.q_bi_wxyz[None, :], truth.q_bi[-1:]))
+    assert error < 2e-4

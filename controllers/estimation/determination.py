@@ -2,10 +2,12 @@
 
 Once per control step, ``AttitudeDetermination.update``:
 
-1. **Initialises** from the static solution (QUEST on the Sun and the field, weighted
-   by 1/sigma^2, with Shuster's covariance as the initial attitude covariance) the
-   first step the Sun is valid and the measured Sun and field are at least
-   ``min_vector_angle_deg`` apart (in body axes and in the references).
+1. **Initialises** from a star-tracker solution, the first step one comes (the
+   head's covariance as the initial attitude covariance), or else from the static
+   solution (QUEST on the Sun and the field, weighted by 1/sigma^2, with Shuster's
+   covariance as the initial attitude covariance) the first step the Sun is valid
+   and the measured Sun and field are at least ``min_vector_angle_deg`` apart (in
+   body axes and in the references).
    *Fallback*: until then there is no estimate (``AD_NONE``): the gyro still gives
    the body rate, so rate laws (B-dot, rate damping) fly, and the laws that need the
    attitude wait. A field-only start would leave the rotation about the field free
@@ -16,7 +18,9 @@ Once per control step, ``AttitudeDetermination.update``:
    gyro (its mean over the step, exact for a constant rate: at a 35 rpm tumble a
    step turns 0.37 rad); the covariance and the measurement updates every
    ``period_s``: the Sun when valid, the field always (so through eclipse on the
-   magnetometer and gyro alone), each star-tracker head that has a solution.
+   magnetometer and gyro alone); and each star-tracker solution at the step it comes,
+   whatever the schedule (a head's clock is its own: a solution held to the next
+   scheduled update would be a measurement of an attitude the body has turned from).
 3. **Checks its health** after each update: ``AD_DIVERGED`` when the state or
    covariance is not finite, an attitude 3-sigma exceeds ``diverged_sigma3_rad``, or
    the mean normalised innovation squared per degree of freedom over the last
@@ -118,9 +122,11 @@ class AttitudeDetermination:
             # The mean of the samples at both ends: the rate over the step to second order.
             f.propagate((0.5 * (p[0] + gyro[0]), 0.5 * (p[1] + gyro[1]), 0.5 * (p[2] + gyro[2])), dt)
             self._count += 1
-            if self._count >= self._steps_per_update and self.status != AD_DIVERGED:
-                self._count = 0
-                self._measure(readings, b_ref_eci_t, sun_ref_eci, mag_valid)
+            due = self._count >= self._steps_per_update
+            if (due or readings.star_solutions) and self.status != AD_DIVERGED:
+                if due:
+                    self._count = 0
+                self._measure(readings, b_ref_eci_t, sun_ref_eci, mag_valid, with_vectors=due)
         self._prev_gyro = gyro
         self._t_prev = t
         return self._navigation(readings, gyro, q_oi_wxyz, omega_oi_eci_rad_s)
@@ -136,6 +142,9 @@ class AttitudeDetermination:
     # ------------------------------------------------------------ initialisation
 
     def _try_initialise(self, readings, b_ref_eci_t, sun_ref_eci, mag_valid) -> None:
+        if readings.star_solutions:
+            self._start_from_star(readings.star_solutions[0])
+            return
         if not (readings.sun_valid and mag_valid):
             return
         sun_b = readings.sun_body.tolist()
@@ -150,14 +159,26 @@ class AttitudeDetermination:
         b = np.array((sun_b, mag_b))
         r = np.array((sun_r, mag_r))
         sig = (p.sun_sensor_sigma_rad, p.magnetometer_sigma_rad)
-        q = quest(b, r, (sig[0] ** -2, sig[1] ** -2))
+        self._start(quest(b, r, (sig[0] ** -2, sig[1] ** -2)), quest_covariance(b, sig))
+
+    def _start_from_star(self, solution) -> None:
+        """The filter from one head's solution, with its covariance, R = s_c^2 (I - z z^T) + s_r^2 z z^T."""
+        p = self.params
+        z = np.asarray(solution.boresight_body, dtype=float)
+        zz = np.outer(z, z)
+        cov = p.star_tracker_sigma_rad ** 2 * (np.eye(3) - zz) + p.star_tracker_roll_sigma_rad ** 2 * zz
+        self._start(tuple(solution.q_bi_wxyz.tolist()), cov)
+
+    def _start(self, q_bi_wxyz, attitude_cov: np.ndarray) -> None:
+        """The filter from attitude ``q_bi_wxyz`` and its covariance (3, 3); bias (and K) at their priors."""
+        p = self.params
         carried = p.gyro_scale_factor_sigma > 0.0 or p.gyro_misalignment_sigma_rad > 0.0
         cov = np.zeros((15, 15) if carried else (6, 6))
-        cov[:3, :3] = quest_covariance(b, sig) + p.initial_attitude_sigma_rad ** 2 * np.eye(3)
+        cov[:3, :3] = attitude_cov + p.initial_attitude_sigma_rad ** 2 * np.eye(3)
         cov[3:6, 3:6] = p.initial_bias_sigma_rad_s ** 2 * np.eye(3)
         if carried:
             cov[6:, 6:] = np.diag(sensitivity_prior(p.gyro_scale_factor_sigma, p.gyro_misalignment_sigma_rad))
-        self.filter = MultiplicativeEKF(q, (0.0, 0.0, 0.0), cov, p.gyro_noise_density_rad_s_rthz,
+        self.filter = MultiplicativeEKF(q_bi_wxyz, (0.0, 0.0, 0.0), cov, p.gyro_noise_density_rad_s_rthz,
                                         p.gyro_rate_random_walk_rad_s2_rthz, p.gyro_scale_sigma,
                                         sensitivity=(0.0,) * 9 if carried else None)
         self._count = 0
@@ -174,16 +195,18 @@ class AttitudeDetermination:
 
     # ------------------------------------------------------------ updates and health
 
-    def _measure(self, readings, b_ref_eci_t, sun_ref_eci, mag_valid) -> None:
+    def _measure(self, readings, b_ref_eci_t, sun_ref_eci, mag_valid, with_vectors: bool = True) -> None:
+        """Propagate the covariance to now; update on the star solutions, and on the Sun and field if
+        ``with_vectors``."""
         f = self.filter
         p = self.params
         f.propagate_covariance()
         vectors = []
-        if readings.sun_valid:
+        if with_vectors and readings.sun_valid:
             sun_b = readings.sun_body.tolist()
             if all(map(math.isfinite, sun_b)):
                 vectors.append((sun_b, sun_ref_eci.tolist(), p.sun_sensor_sigma_rad))
-        if mag_valid:
+        if with_vectors and mag_valid:
             mag_b = readings.b_body_t.tolist()
             mag_r = b_ref_eci_t.tolist()
             if all(map(math.isfinite, mag_b + mag_r)) and any(mag_b) and any(mag_r):
