@@ -11,6 +11,8 @@ of them that meets requirements 1 and 2 (rates to 1e-3 rad/s, attitude to 1e-3 r
 Hardware, with the figures its data sheet gives (mass and power rounded; a
 team should check them against the revision it buys):
 
+- Fine Sun sensors, NewSpace Systems NFSS-411, one on each of the six faces: 0.1 deg
+  (taken per axis), a 70 deg half-cone each; about 35 g and 0.13 W a unit.
 - MEMS IMU, Analog Devices ADIS16460 (the paper's class): angle random walk
   0.12 deg/sqrt(h), in-run bias stability 8 deg/h, +-1 % sensitivity and +-1 deg
   axis-to-frame misalignment; about 15 g and 0.15 W.
@@ -92,10 +94,14 @@ class Design:
 
 
 _HEAD_KG, _HEAD_W = 0.35, 1.0
+_FSS_KG, _FSS_W = 6 * 0.035, 6 * 0.13
+_FINE_SUN_FACES = {"sun_sensor": {"kind": "fine_faces"}, "estimator": {"sun_sensor_sigma_rad": math.radians(0.1)}}
 _STIM_KG, _STIM_W = 0.052 - 0.015, 1.5 - 0.15  # replacing the ADIS16460
 
 _TRADE = (
     Design("paper", "the paper's suite: MEMS gyro, magnetometer, coarse Sun sensors"),
+    Design("fine-sun-faces", "fine Sun sensors on the six faces in place of the coarse ones",
+           _FINE_SUN_FACES, _FSS_KG, _FSS_W),
     Design("tactical-gyro", "the STIM210 tactical MEMS gyro in place of the ADIS16460",
            _STIM210, _STIM_KG, _STIM_W),
     Design("one-head", "one star-tracker head on +x, the spin axis", _merge(_head("star_tracker_2", (1, 0, 0))),

@@ -118,7 +118,7 @@ IGRF14_MAX_DEGREE = 13  # IGRF-14's coefficients go to degree 13
 
 # The words a key may be (aosat_mj.keys); each module that reads one imports it from here.
 FIELD_MODELS = ("igrf14", "dipole")  # geomagnetic.model
-SUN_SENSOR_KINDS = ("fine", "coarse", "ideal_full_sky")  # sun_sensor.kind
+SUN_SENSOR_KINDS = ("fine", "fine_faces", "coarse", "ideal_full_sky")  # sun_sensor.kind
 # The scenario sections of the star tracker's heads, in the order their streams are spawned.
 STAR_TRACKER_SECTIONS = ("star_tracker", "star_tracker_2")
 COIL_INTERFERENCE = ("compensate", "duty_cycle", "none")  # flight.coil_interference

@@ -12,6 +12,7 @@ from scipy import stats
 
 from aosat_mj.errors import ConfigError
 from aosat_mj.sensors import SunSensor, SunSensorParams
+from aosat_mj.sensors.sun_sensor import FACES_BODY
 
 ALIGNED = dict(misalignment_sigma_rad=0.0, scale_factor_error_sigma=0.0)
 FALSE_ALARM = 1e-3
@@ -76,6 +77,28 @@ def test_full_sky_classes_see_every_direction(kind):
     assert not sensor.read(directions[0], True)[1]  # but not in eclipse
 
 
+def test_fine_faces_see_every_direction_through_the_unit_nearest_the_sun():
+    # Six NFSS-411 units: the Sun is at most 54.7 deg (the cube's corner) from the nearest
+    # face normal, inside each unit's 70 deg, so every direction has a reading; with the
+    # noise off it is that unit's mounting applied to the truth, normalised.
+    params = SunSensorParams(kind="fine_faces", noise_sigma_rad=0.0, misalignment_sigma_rad=0.01)
+    sensor = SunSensor(params, np.random.default_rng(11))
+    assert len(sensor.mountings) == 6 and len({m.tobytes() for m in sensor.mountings}) == 6
+    rng = np.random.default_rng(12)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) / math.sqrt(3.0)
+    for d in np.vstack([np.eye(3), -np.eye(3), corners, rng.standard_normal((200, 3))]):
+        d = d / np.linalg.norm(d)
+        reading, valid = sensor.read(d, False)
+        assert valid
+        unit = int(np.argmax(np.array(FACES_BODY) @ d))
+        expected = sensor.mountings[unit] @ d
+        np.testing.assert_allclose(reading, expected / np.linalg.norm(expected), rtol=0, atol=1e-15)
+    assert not sensor.read(np.array([1.0, 0.0, 0.0]), True)[1]  # not in eclipse
+    default = SunSensorParams(kind="fine_faces")
+    assert default.sigma_rad == pytest.approx(math.radians(0.1), rel=1e-15)  # the NFSS-411's
+    assert default.fov_half_angle == pytest.approx(math.radians(70.0), rel=1e-15)
+
+
 def test_coarse_error_distribution_matches_its_sigma():
     # The two components of the error across the line of sight are N(0, sigma^2) each
     # (to first order: at 3 deg the second-order terms are ~sigma^2 / 6 = 5e-4 relative,
@@ -114,8 +137,8 @@ def test_fine_noise_is_its_stated_sigma():
 
 
 @pytest.mark.parametrize("kwargs, pattern", [
-    (dict(kind="medium"), r"sun_sensor\.kind = 'medium' is not allowed: expected 'fine' or 'coarse' or "
-                          r"'ideal_full_sky'"),
+    (dict(kind="medium"), r"sun_sensor\.kind = 'medium' is not allowed: expected 'fine' or 'fine_faces' or "
+                          r"'coarse' or 'ideal_full_sky'"),
     (dict(boresight_body=(0.0, 0.0, 0.0)), r"sun_sensor\.boresight_body = \[0\.0, 0\.0, 0\.0\] is not allowed: "
                                            r"expected a direction"),
     (dict(boresight_body=(1.0, 0.0)), r"sun_sensor\.boresight_body = \[1\.0, 0\.0\] is not allowed"),

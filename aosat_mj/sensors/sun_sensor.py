@@ -17,6 +17,10 @@ Three classes (``SunSensorParams.kind``):
   whole sky. Accuracy 3 deg per transverse axis (1 sigma): an assumption of
   the class, whose error is dominated by the Earth's albedo and the
   departure of each cell from the cosine law (several degrees).
+- ``"fine_faces"``: six fine sensors of that class, one on each face, each with
+  its own mounting error and 70 deg half-cone about its face's outward normal.
+  The Sun is always within 54.7 deg of some face's normal, so in sunlight there
+  is always a reading: the unit nearest the Sun gives it.
 - ``"ideal_full_sky"``: the model this project flew before the classes: the
   whole sky, 0.5 deg per transverse axis (of the order of a nanoSSOC-A60
   class fine sensor, but without its field of view).
@@ -41,9 +45,14 @@ from aosat_mj.errors import require
 from aosat_mj.keys import check_fields
 from aosat_mj.limits import SUN_SENSOR_KINDS
 
+_WITH_FOV = ("fine", "fine_faces")  # the kinds with a field of view
+
 # [rad] 1 sigma per transverse axis, by class (see the module docstring)
-SUN_SENSOR_SIGMA_DEFAULT_RAD = {"fine": math.radians(0.1), "coarse": math.radians(3.0),
-                                "ideal_full_sky": math.radians(0.5)}
+SUN_SENSOR_SIGMA_DEFAULT_RAD = {"fine": math.radians(0.1), "fine_faces": math.radians(0.1),
+                                "coarse": math.radians(3.0), "ideal_full_sky": math.radians(0.5)}
+# The outward normals of the six faces, the "fine_faces" units' boresights, in this order.
+FACES_BODY = ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0),
+              (0.0, 0.0, -1.0))
 FINE_FOV_HALF_ANGLE_DEFAULT_RAD = math.radians(70.0)  # NFSS-411: 140 deg full cone
 # The models/aosat1.xml site sun_sensor: the -z end face, boresight -z.
 SUN_SENSOR_BORESIGHT_DEFAULT = (0.0, 0.0, -1.0)
@@ -87,8 +96,9 @@ class SunSensorParams:
         check_mounting("sun_sensor", self)
         check_fields("sun_sensor", self)
         if self.fov_half_angle_rad is not None:
-            require(self.kind == "fine", "sun_sensor.fov_half_angle_rad", self.fov_half_angle_rad,
-                    f'none for sun_sensor.kind = {self.kind!r} (a field of view applies to "fine" only)')
+            require(self.kind in _WITH_FOV, "sun_sensor.fov_half_angle_rad", self.fov_half_angle_rad,
+                    f'none for sun_sensor.kind = {self.kind!r} (a field of view applies to "fine" and '
+                    '"fine_faces" only)')
         check_perfect("sun_sensor", self.perfect)
 
     @property
@@ -100,8 +110,9 @@ class SunSensorParams:
 
     @property
     def fov_half_angle(self) -> float:
-        """[rad] The half-cone field of view used: pi (the whole sky) but for the fine sensor."""
-        if self.kind != "fine":
+        """[rad] The half-cone field of view used (a unit's for "fine_faces"): pi, the whole sky, but for
+        the fine sensors."""
+        if self.kind not in _WITH_FOV:
             return math.pi
         return FINE_FOV_HALF_ANGLE_DEFAULT_RAD if self.fov_half_angle_rad is None \
             else float(self.fov_half_angle_rad)
@@ -121,8 +132,9 @@ class SunSensor:
     ----------
     params : SunSensorParams
     rng : numpy.random.Generator
-        6 normals at construction (the mounting), 3 per ``read``, in
-        eclipse and outside the field of view too; none when perfect.
+        6 normals at construction (the mounting; 36 for "fine_faces", six units in
+        ``FACES_BODY`` order), 3 per ``read``, in eclipse and outside the field of
+        view too; none when perfect.
     """
 
     def __init__(self, params: SunSensorParams, rng: np.random.Generator):
@@ -131,10 +143,11 @@ class SunSensor:
         self._sigma = params.sigma_rad
         half = params.fov_half_angle
         self._cos_fov = math.cos(half) if half < math.pi else None  # None: the whole sky
-        self._boresight = params.boresight_body
-        self.mounting = draw_mounting(params, rng)
-        self._m = as_floats9(self.mounting)
-        self._identity = self._m == IDENTITY9
+        boresights = FACES_BODY if params.kind == "fine_faces" else (params.boresight_body,)
+        self.mountings = [draw_mounting(params, rng) for _ in boresights]  # (3, 3) each, per unit
+        self.mounting = self.mountings[0]
+        # Per unit: (boresight, mounting matrix row-major, whether it is the identity).
+        self._units = [(b, m, m == IDENTITY9) for b, m in zip(boresights, map(as_floats9, self.mountings))]
 
     def read(self, sun_dir_body, in_eclipse: bool):
         """One reading of the Sun direction.
@@ -165,14 +178,14 @@ class SunSensor:
         if not norm > 0.0:
             raise ValueError(f"sun sensor: sun_dir_body = {sun_dir_body!r} has no direction")
         sx, sy, sz = sx / norm, sy / norm, sz / norm
-        if self._cos_fov is not None:
-            bx, by, bz = self._boresight
-            if bx * sx + by * sy + bz * sz < self._cos_fov:
-                return np.full(3, np.nan), False
+        units = self._units
+        (bx, by, bz), m, identity = units[0] if len(units) == 1 else max(
+            units, key=lambda u: u[0][0] * sx + u[0][1] * sy + u[0][2] * sz)  # the unit nearest the Sun
+        if self._cos_fov is not None and bx * sx + by * sy + bz * sz < self._cos_fov:
+            return np.full(3, np.nan), False
         if perfect:
             return np.array(sun_dir_body, dtype=float), True
-        if not self._identity:
-            m = self._m
+        if not identity:
             sx, sy, sz = (m[0] * sx + m[1] * sy + m[2] * sz, m[3] * sx + m[4] * sy + m[5] * sz,
                           m[6] * sx + m[7] * sy + m[8] * sz)
             norm = math.sqrt(sx * sx + sy * sy + sz * sz)
