@@ -37,7 +37,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-_ARCSEC_RAD = math.pi / (180.0 * 3600.0)
 # A head's Earth-limb exclusion on the spin axis, below the limb's 19.8 deg from the
 # orbit normal at 400 km with a 4.8 deg margin for the spin axis's coning.
 _SPIN_AXIS_LIMB_EXCLUSION_RAD = math.radians(15.0)

@@ -7,14 +7,13 @@ fuses them as such.
 
 A head's solution is due every ``update_period_s`` (the first at the first
 read). A due solution is given unless the stars turn across the boresight
-faster than ``max_rate_rad_s`` (they smear across the detector: the rate
-across the boresight, |omega - (omega . z_T) z_T|, not |omega|, since a
-turn about the boresight only rolls the star field about the image's
-centre; a head on the spin axis of a 1 rpm spin keeps its solution), the
-Sun is within
-``sun_exclusion_rad`` of the boresight (in sunlight), or the Earth's disc,
-widened by ``earth_limb_exclusion_rad``, comes within that of it. The
-Moon is not modelled. The error is a small rotation drawn in the tracker
+faster than ``max_rate_rad_s``, the Sun is within ``sun_exclusion_rad`` of the
+boresight (in sunlight), or the Earth's disc, widened by
+``earth_limb_exclusion_rad``, comes within that of it. The rate is the rate
+across the boresight, |omega - (omega . z_T) z_T|, not |omega|: the stars smear
+across the detector, and a turn about the boresight only rolls the star field
+about the image's centre, so a head on the spin axis of a 1 rpm spin keeps its
+solution. The Moon is not modelled. The error is a small rotation drawn in the tracker
 frame T (z_T the boresight): sigma_cross N(0, 1) about x_T and y_T, and
 sigma_roll N(0, 1) about the boresight, applied on the body side:
 R_BI,measured = R_BI exp([e_B]x), e_B = R_BT e_T. The head's mounting is
@@ -23,8 +22,8 @@ head's q_TI into q_BI with the same R_BT.
 
 Defaults: Blue Canyon Technologies NST (Nano Star Tracker) class, from its
 data sheet: 6 arcsec cross-boresight and 40 arcsec about the boresight
-(1 sigma). The rate limit, 1 deg/s across the boresight, is the slew rate at which a
-nanosatellite tracker of the Sinclair ST-16 class is designed to keep its
+(1 sigma). The rate limit, 1 deg/s across the boresight, is the slew rate at
+which a nanosatellite tracker of the Sinclair ST-16 class is designed to keep its
 solution (Enright, Sinclair and Dzamba, "The things you can't ignore:
 evolving a sub-arcsecond star tracker", AIAA/USU Conference on Small
 Satellites, 2012). The exclusion half-angles (Sun 45 deg, Earth limb
@@ -46,6 +45,7 @@ from aosat_mj.limits import STAR_TRACKER_SECTIONS
 from aosat_mj.sensors.mounting import check_perfect, unit3
 
 ARCSEC_RAD = math.pi / (180.0 * 3600.0)  # [rad] one second of arc
+
 
 class StarSolution(NamedTuple):
     """One head's solution: which head, the attitude it measured, and its boresight.
