@@ -9,8 +9,8 @@ is drawn from the filter's own P0, the average NEES at each time is chi-square w
 import math
 
 import numpy as np
-import scipy.linalg
 import pytest
+import scipy.linalg
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
@@ -62,6 +62,30 @@ def test_propagation_is_exact_for_a_constant_rate_at_tumble_rates():
     exact = Rotation.from_quat(np.r_[q0[1:], q0[0]]) * Rotation.from_rotvec(omega * 100.0)
     got = Rotation.from_quat(np.r_[ekf.q_bi[1:], ekf.q_bi[0]])
     assert (exact.inv() * got).magnitude() < 1e-12
+
+
+@pytest.mark.parametrize("omega, carried, rtol", [(NOMINAL_RATE_RAD_S, False, 1e-3), (NOMINAL_RATE_RAD_S, True, 1e-3),
+                                                   (SPIN_RATE_RAD_S, False, 0.02), (SPIN_RATE_RAD_S, True, 0.1)])
+def test_the_3_sigma_between_covariance_steps_is_the_propagated_one(omega, carried, rtol):
+    # Between covariance steps the reported 3-sigma must have grown as the full propagation
+    # then finds it: the bias and sensitivity covariance times the time since, the gyro's
+    # noise, the turn. The incremental form takes Phi12 = -I tau, first order in the turn:
+    # 1e-3 relative at the nominal mode's 1e-3 rad/s; over a second of the 1 rpm spin (a
+    # 0.1 rad turn, whose c1 [omega x] term is 5 % of tau) 2 %, and 10 % where the large
+    # sensitivity prior (3e-3 per term) makes the tau^2 term the whole of it (8.4 % here).
+    rng = np.random.default_rng(6)
+    n = 15 if carried else 6
+    a = rng.standard_normal((n, n))
+    p0 = a @ a.T * 1e-9 + np.diag([1e-8] * 3 + [1e-10] * 3 + [1e-5] * (n - 6))
+    q0 = tuple(Rotation.random(random_state=rng).as_quat()[[3, 0, 1, 2]])
+    ekf = MultiplicativeEKF(q0, (1e-5, -2e-5, 3e-5), p0, 3.5e-5, 6.5e-7, 7e-3,
+                            sensitivity=(0.0,) * 9 if carried else None)
+    for _ in range(10):
+        ekf.propagate(list(omega), 0.1)
+    now = np.array(ekf.attitude_sigma3_now())
+    ekf.propagate_covariance()
+    np.testing.assert_allclose(now, 3.0 * np.sqrt(np.diag(ekf.P)[:3]), rtol=rtol)
+    assert ekf.attitude_sigma3_now() is None  # at the step itself: the covariance's own
 
 
 def test_update_equals_the_textbook_kalman_update():

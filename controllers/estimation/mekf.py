@@ -157,6 +157,7 @@ class MultiplicativeEKF:
         self._sv2 = float(gyro_noise_density_rad_s_rthz) ** 2
         self._su2 = float(gyro_rate_random_walk_rad_s2_rthz) ** 2
         self._scale = float(gyro_scale_sigma)
+        self._rate_hint = (0.0, 0.0, 0.0)  # [rad/s] the last rate estimate (for W between steps)
         self._start_interval()
 
     def _start_interval(self):
@@ -164,10 +165,32 @@ class MultiplicativeEKF:
         self._p11 = self.P[:3, :3].tolist()
         self._interval_s = 0.0
         self._angle = [0.0, 0.0, 0.0]  # [rad] sum of omega_hat dt over the interval
+        self._cache_growth()
+
+    def _cache_growth(self):
+        """C = Cov(dtheta, db) and S = Cov(db) (3x3 nested lists) of the rate error db = dbeta + W dk.
+
+        Between covariance steps the attitude error grows as dtheta - tau db (Phi12 = -I tau to
+        first order), which ``attitude_sigma3_now`` adds; W is taken at the last rate estimate.
+        """
+        p = self.P.tolist()
+        c = [row[3:6] for row in p[:3]]
+        sm = [row[3:6] for row in p[3:6]]
+        if self.sensitivity is not None:
+            w = self._rate_hint
+            # (P13 W^T)[a][i] = sum_j P[a][6 + 3 i + j] w_j; the same for P23; W P33 W^T likewise.
+            pw = [[sum(p[a][6 + 3 * i + j] * w[j] for j in range(3)) for i in range(3)] for a in range(15)]
+            for a in range(3):
+                for i in range(3):
+                    c[a][i] += pw[a][i]
+            for i in range(3):
+                for k in range(3):
+                    sm[i][k] += pw[3 + k][i] + pw[3 + i][k] + sum(pw[6 + 3 * i + j][k] * w[j] for j in range(3))
+        self._growth = (c, sm)
 
     def propagate(self, omega_meas_rad_s, dt_s: float) -> None:
         """Advance the quaternion by one gyro sample: omega_meas [rad/s] (floats) held over dt_s [s]."""
-        px, py, pz = self.rate(omega_meas_rad_s)
+        px, py, pz = self._rate_hint = self.rate(omega_meas_rad_s)
         px, py, pz = px * dt_s, py * dt_s, pz * dt_s
         angle = self._angle
         angle[0] += px
@@ -316,6 +339,7 @@ class MultiplicativeEKF:
         # Re-anchor so that the next Phi11 sees the propagation alone, not the reset.
         self._q_start = qmul(self.q_bi, qconj(turned))
         self._p11 = self.P[:3, :3].tolist()
+        self._cache_growth()
         return nis, dof
 
     def update_vector(self, b_meas_body, r_ref, sigma_rad: float) -> float:
@@ -327,17 +351,25 @@ class MultiplicativeEKF:
         return self.update((), ((q_meas_bi_wxyz, (0.0, 0.0, 1.0), sigma_rad, sigma_rad),))[0]
 
     def attitude_sigma3_now(self) -> tuple[float, float, float] | None:
-        """3-sigma [rad] of the attitude error about today's body axes, or None when unturned.
+        """3-sigma [rad] of the attitude error about today's body axes, or None at a covariance step.
 
-        Between covariance steps P refers to the body axes of the last one; the error,
-        nearly fixed in inertial space, turns in body axes with the body. With
-        D = R(dq), dq the turn since then, the error now is D^T dtheta and its variance
-        about body axis i is sum_jk D_ji D_ki P_jk. None when the turn is under 1 mrad
-        (the per-axis sigmas then move by less than 0.1 % of the largest).
+        Between covariance steps P refers to the body axes of the last one, tau ago. The
+        error has grown since, as dtheta - tau db with db = dbeta + W dk the rate error,
+        by the gyro's noise and by the scale term: P' = P11 - tau (C + C^T) + tau^2 S
+        + (sigma_v^2 tau + sigma_u^2 tau^3 / 3 + s^2 |omega|^2 tau^2) I, with C and S
+        from ``_cache_growth`` (first order in the turn). The error, nearly fixed in
+        inertial space, also turns in body axes with the body: with D = R(dq), dq the
+        turn since then, its variance about body axis i is sum_jk D_ji D_ki P'_jk.
         """
-        a0, a1, a2 = self._angle
-        if a0 * a0 + a1 * a1 + a2 * a2 < 1e-6:
+        tau = self._interval_s
+        if tau <= 0.0:
             return None
+        a0, a1, a2 = self._angle
+        (c, sm) = self._growth
+        rate2 = (a0 * a0 + a1 * a1 + a2 * a2) / (tau * tau)
+        q = self._sv2 * tau + self._su2 * tau ** 3 / 3.0 + self._scale ** 2 * rate2 * tau * tau
+        pp = [[self._p11[i][k] - tau * (c[i][k] + c[k][i]) + tau * tau * sm[i][k] + (q if i == k else 0.0)
+               for k in range(3)] for i in range(3)]
         # dq = conj(q_start) q_bi and the columns of R(dq), inline: this runs every
         # control step at spin and tumble rates.
         sw, sx, sy, sz = self._q_start
@@ -346,7 +378,7 @@ class MultiplicativeEKF:
         x = sw * qx - sx * qw - sy * qz + sz * qy
         y = sw * qy + sx * qz - sy * qw - sz * qx
         z = sw * qz - sx * qy + sy * qx - sz * qw
-        (p00, p01, p02), (_, p11, p12), (_, _, p22) = self._p11
+        (p00, p01, p02), (_, p11, p12), (_, _, p22) = pp
         xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
         cols = ((1 - 2 * (yy + zz), 2 * (xy + wz), 2 * (xz - wy)),
                 (2 * (xy - wz), 1 - 2 * (xx + zz), 2 * (yz + wx)),
