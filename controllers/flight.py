@@ -5,7 +5,9 @@ Whatever flies, the simulator sees one interface, ``FlightSoftware``:
 ``.navigation`` and ``__call__(readings) -> ActuatorCommand``. Each step the
 navigator turns the sensors' readings into a ``Navigation`` (the attitude
 estimate and the onboard orbit frame), and the mode manager and the laws act
-on that, never on the readings alone nor on the truth. The ACS is a
+on that, never on the readings alone nor on the truth. An attitude
+determination that diverges in de-tumble (which flies on the rates) is started
+over there; in the attitude modes the mode manager takes a divergence to safe. The ACS is a
 ``ModeManager`` with the ``ModeController`` of its laws; any other controller
 (constant commands, actuators off, a single law, a user's own) is wrapped by
 ``as_flight_software`` with a manager that takes every commanded mode.
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from controllers.base import ActuatorCommand, Controller, Navigation, SensorReadings
+from controllers.base import AD_DIVERGED, ActuatorCommand, Controller, Navigation, SensorReadings
 from controllers.coil_command import CoilDriver
 from controllers.mode_manager import MODES, ModeManager
 
@@ -122,6 +124,12 @@ class FlightSoftware:
             readings = readings._replace(b_body_t=b)
         nav = self.navigation = self.navigator.update(readings, coils.fresh(k))
         mode = self.manager.update(nav)
+        if mode == "detumble" and nav.status == AD_DIVERGED:
+            # De-tumble flies on the rates: start the attitude determination over, so that
+            # the hand-over to nominal finds an estimate, not a filter diverged for good.
+            reset = getattr(getattr(self.navigator, "determination", None), "reset", None)
+            if reset is not None:
+                reset()
         if coils.duty_cycle is not None:
             return coils.cycle(k, lambda: coils.realise(self.laws(nav, mode), nav.b_body_t))
         return coils.realise(self.laws(nav, mode), nav.b_body_t)

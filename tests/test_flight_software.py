@@ -16,7 +16,7 @@ from aosat_mj import constants
 from aosat_mj.config import FlightSection, Scenario, load_scenario, scenario_from_dict
 from aosat_mj.errors import ConfigError
 from aosat_mj.flight_software import bdot_gain_nms, build_flight_software, flight_gains
-from controllers.base import ConstantController, OffController
+from controllers.base import AD_DIVERGED, ConstantController, OffController
 from controllers.coil_command import CoilDriver
 from controllers.flight import FlightSoftware, as_flight_software
 from law_inputs import RPM, AlignedNavigator, sensor_readings
@@ -201,3 +201,32 @@ def test_every_law_finds_its_gains_among_the_flight_gains():
         section = gains_section(cls)
         assert section in gains, name
         assert type(gains[section]) is type(inspect.signature(cls).parameters["gains"].default), name
+
+
+class _Determination:
+    """An attitude determination that reports divergence until it is reset."""
+
+    def __init__(self):
+        self.resets = 0
+
+    def reset(self):
+        self.resets += 1
+
+
+class _DivergedNavigator(AlignedNavigator):
+    def __init__(self):
+        self.determination = _Determination()
+
+    def update(self, r, magnetometer_fresh=True):
+        return super().update(r, magnetometer_fresh)._replace(status=AD_DIVERGED)
+
+
+@pytest.mark.parametrize("mode, resets", [("detumble", 1), ("nominal", 0)])
+def test_a_divergence_in_detumble_starts_the_attitude_determination_over(mode, resets):
+    # In de-tumble (flown on the rates) a diverged estimate is reset, so that the hand-over
+    # to nominal finds a new one; in an attitude mode the mode manager takes it to safe instead.
+    fs = build_flight_software(load_scenario("detumble" if mode == "detumble" else "nominal"))
+    fs.navigator = _DivergedNavigator()
+    fs(sensor_readings(t=0.1))
+    assert fs.navigator.determination.resets == resets
+    assert fs.mode == ("detumble" if mode == "detumble" else "safe")
