@@ -108,7 +108,7 @@ STEP_FIELDS: dict[str, Field] = {
                                           "the filter does not carry it"),
     "ad_status": Field((), "attitude determination's status", np.int8, AD_STATUS_NAMES),
     "star_gap_s": Field((), "time since the last star-tracker solution from any head, since the start "
-                            "before the first [s]; inf with no head fitted"),
+                            "before the first (and throughout with no head fitted) [s]"),
     "com_body_m": Field((3,), "system centre of mass, body axes from the bus origin [m]"),
     "inertia_body_kgm2": Field((3, 3), "system inertia about its centre of mass, body axes [kg m^2]"),
     "h_bus_eci_nms": Field((3,), "bus angular momentum about the system CoM, ECI [N m s]"),

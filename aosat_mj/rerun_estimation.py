@@ -3,7 +3,7 @@
 Series under ``timeseries/estimation/`` (the views are ``rerun_style.blueprint``'s):
 the attitude error [deg] and the filter's +-3 sigma per body axis, the rate error
 [rad/s] and its +-3 sigma, the gyro bias estimated and true [rad/s], the status,
-and the time since the last star-tracker solution [s] when a head is fitted.
+and the time since the last star-tracker solution [s] when one came.
 ``w`` is the recording's series writer (``rerun_writer``): anything with its
 ``series(path, values, names, colors, step=False)``.
 """
@@ -50,5 +50,5 @@ def log_estimation(w, a: Mapping[str, np.ndarray]) -> None:
         w.series("timeseries/estimation/status", a["ad_status"].astype(np.int64),
                  ["status (0 none, 1 coarse, 2 fine, 3 diverged)"], [(40, 40, 40)], step=True)
     gap = a.get("star_gap_s")
-    if gap is not None and np.isfinite(gap).any():
+    if gap is not None and (np.diff(gap) < 0).any():  # a solution came: the gap fell
         w.series("timeseries/estimation/star_gap_s", gap, ["since the last star solution [s]"], [(90, 60, 160)])

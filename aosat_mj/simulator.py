@@ -153,8 +153,7 @@ class Simulator:
         self.environment = OrbitEnvironment(scenario, self.control_period_s)
         self.disturbances = DisturbanceModels(scenario.disturbances, disturbances.box_facets(aosat.bus_size_m))
         self.sensors = SensorSuite(scenario, seed)
-        # [s] when a star-tracker head last gave a solution (the start before the first)
-        self._star_t_s = 0.0 if self.sensors.star_trackers else -math.inf
+        self._star_t_s = 0.0  # [s] when a star-tracker head last gave a solution (the start before the first)
         phys = scenario.physics
         self._max_rotation = phys.adaptive_reference_rate_rad_s * phys.timestep_s  # [rad] per step
         self._max_steps = 100 * self.nstep  # a guard against a runaway rate, far above any real one

@@ -517,9 +517,10 @@ def test_estimation_tab_shows_each_error_beside_its_3_sigma_and_the_star_gap(tmp
     for entity in ("rate_error", "rate_error_sigma3", "rate_error_minus_sigma3", "attitude_error_deg",
                    "attitude_error_deg_sigma3", "attitude_error_deg_minus_sigma3", "star_gap_s"):
         assert f"timeseries/estimation/{entity}" in chunks, entity
-    # An estimator that gives no rate 3-sigma (zeros) and no head fitted (inf): no band, no gap.
+    # An estimator that gives no rate 3-sigma (zeros) and no solution ever (the gap the time
+    # since the start): no band, no gap.
     records["rate_sigma3_rad_s"][:] = 0.0
-    records["star_gap_s"][:] = np.inf
+    records["star_gap_s"] = records["t_s"] - records["t_s"][0]
     write_rrd(tmp_path / "none.rrd", records, GEOMETRY)
     chunks = read_chunks(tmp_path / "none.rrd")
     assert "timeseries/estimation/rate_error" in chunks
