@@ -49,7 +49,7 @@ from aosat_mj.designs import lay_under
 from aosat_mj.keys import check_fields, check_value
 from aosat_mj.resources import scenarios_dir
 from aosat_mj.sensors import (
-    GyroParams, MagnetometerParams, SecondStarTrackerParams, StarTrackerParams, SunSensorParams,
+    GyroParams, MagnetometerParams, SecondStarTrackerParams, StarTrackerParams, SunSensorParams, ThirdStarTrackerParams,
 )
 from controllers.checks import changed_first
 from controllers.estimation import EstimatorParams
@@ -301,6 +301,7 @@ class Scenario:
     sun_sensor: SunSensorParams = field(default_factory=SunSensorParams)
     star_tracker: StarTrackerParams = field(default_factory=StarTrackerParams)
     star_tracker_2: SecondStarTrackerParams = field(default_factory=SecondStarTrackerParams)
+    star_tracker_3: ThirdStarTrackerParams = field(default_factory=ThirdStarTrackerParams)
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
     controller: ControllerSection = field(default_factory=ControllerSection)
     flight: FlightSection = field(default_factory=FlightSection)

@@ -6,7 +6,11 @@ and one not in the design keeps its default. ``design = "paper"`` changes
 nothing: it is the AOSAT-1 ACS paper's suite, flown by default. The rest are the
 suites of the sensor trade (docs/sensor_trade.md, ``aosat-mj batch sensor-trade``),
 each the paper's suite plus the hardware named; ``"recommended"`` is the lightest
-of them that meets requirements 1 and 2 (rates to 1e-3 rad/s, attitude to 1e-3 rad).
+of them that meets requirements 1 and 2 (rates to 1e-3 rad/s, attitude to 1e-3 rad)
+in the whole mission (docs/mission.md): two heads on the spin axis meet them in
+steady pointing and in the spin, but the acquisition of the nominal attitude after
+a de-tumble can leave one in the Sun and the other by the Earth's limb; a third
+head on the zenith face closes that gap.
 
 Hardware, with the figures its data sheet gives (mass and power rounded; a
 team should check them against the revision it buys):
@@ -40,6 +44,8 @@ from typing import Any, Mapping
 # A head's Earth-limb exclusion on the spin axis, below the limb's 19.8 deg from the
 # orbit normal at 400 km with a 4.8 deg margin for the spin axis's coning.
 _SPIN_AXIS_LIMB_EXCLUSION_RAD = math.radians(15.0)
+# A head on -z, the zenith in nominal pointing: the class's own 20 deg (aosat_mj.sensors.star_tracker).
+_ZENITH_LIMB_EXCLUSION_RAD = math.radians(20.0)
 
 # Safran Sensonor STIM210 data sheet; its bias instability taken as the project takes the
 # ADIS16460's (aosat_mj.sensors.gyro): the bias wanders by that much in one hour.
@@ -63,6 +69,10 @@ _STIM210 = {
 # large as 6e-4 rad/s, which the bias state's slow random walk cannot follow.
 _ADIS_SENSITIVITY = {"estimator": {"gyro_scale_factor_sigma": 0.01 / 3.0,
                                    "gyro_misalignment_sigma_rad": math.radians(1.0 / 3.0)}}
+# With K carried, the attitude noise that stands in for the K the state does not carry
+# (estimator.gyro_scale_sigma) counts it twice: off, the spin's rate error halves and the
+# filter stays consistent (docs/mission.md). The trade's sensitivity designs were flown with it.
+_NO_SCALE_INFLATION = {"estimator": {"gyro_scale_sigma": 0.0}}
 
 
 def _head(section: str, boresight, limb_rad: float = _SPIN_AXIS_LIMB_EXCLUSION_RAD) -> dict:
@@ -106,7 +116,7 @@ _TRADE = (
     Design("one-head", "one star-tracker head on +x, the spin axis", _merge(_head("star_tracker_2", (1, 0, 0))),
            _HEAD_KG, _HEAD_W),
     Design("one-head-zenith", "one star-tracker head on -z, the zenith in nominal pointing",
-           _merge(_head("star_tracker", (0, 0, -1), math.radians(20.0))), _HEAD_KG, _HEAD_W),
+           _merge(_head("star_tracker", (0, 0, -1), _ZENITH_LIMB_EXCLUSION_RAD)), _HEAD_KG, _HEAD_W),
     Design("two-heads", "two star-tracker heads, on +x and -x",
            _merge(_head("star_tracker", (-1, 0, 0)), _head("star_tracker_2", (1, 0, 0))), 2 * _HEAD_KG, 2 * _HEAD_W),
     Design("two-heads-sensitivity", "two heads on +x and -x, the gyro's sensitivity in the filter",
@@ -117,8 +127,12 @@ _TRADE = (
     Design("two-heads-tactical-gyro", "two heads on +x and -x and the STIM210 gyro",
            _merge(_head("star_tracker", (-1, 0, 0)), _head("star_tracker_2", (1, 0, 0)), _STIM210),
            2 * _HEAD_KG + _STIM_KG, 2 * _HEAD_W + _STIM_W),
+    Design("three-heads-sensitivity", "three heads on +x, -x and -z, the gyro's sensitivity in the filter",
+           _merge(_head("star_tracker", (0, 0, -1), _ZENITH_LIMB_EXCLUSION_RAD), _head("star_tracker_2", (1, 0, 0)),
+                  _head("star_tracker_3", (-1, 0, 0)), _ADIS_SENSITIVITY, _NO_SCALE_INFLATION),
+           3 * _HEAD_KG, 3 * _HEAD_W),
 )
-RECOMMENDED = "two-heads-sensitivity"
+RECOMMENDED = "three-heads-sensitivity"
 
 #: Every design by name: the trade's, and "recommended" (the same settings as RECOMMENDED's).
 DESIGNS: dict[str, Design] = {d.name: d for d in _TRADE}

@@ -35,3 +35,6 @@ class TruthNavigator:
         return Navigation(readings.t_s, readings.omega_body_rad_s, readings.b_body_t, readings.sun_body,
                           readings.sun_valid, readings.wheel_speed_rad_s, self._q_bo,
                           self._omega_oi_body, self._q_bi, ZERO3, ZERO3, ZERO3, AD_FINE)
+
+    def reset(self) -> None:
+        """Nothing to forget: the truth needs no start."""

@@ -23,13 +23,16 @@ from controllers.mode_manager import MODES, ModeManager
 
 
 class Navigator(Protocol):
-    """``navigator.update(readings, magnetometer_fresh) -> Navigation``, once per control step.
+    """``navigator.update(readings, magnetometer_fresh) -> Navigation``, once per control step;
+    ``reset()`` forgets the estimate, so that the next steps start it over.
 
     ``magnetometer_fresh`` False: the reading carries the coils' field (the duty
     cycle's coils-on window) and must not be used as a measurement.
     """
 
     def update(self, readings: SensorReadings, magnetometer_fresh: bool = True) -> Navigation: ...
+
+    def reset(self) -> None: ...
 
 
 class CommandedModes:
@@ -127,9 +130,7 @@ class FlightSoftware:
         if mode == "detumble" and nav.status == AD_DIVERGED:
             # De-tumble flies on the rates: start the attitude determination over, so that
             # the hand-over to nominal finds an estimate, not a filter diverged for good.
-            reset = getattr(getattr(self.navigator, "determination", None), "reset", None)
-            if reset is not None:
-                reset()
+            self.navigator.reset()
         if coils.duty_cycle is not None:
             return coils.cycle(k, lambda: coils.realise(self.laws(nav, mode), nav.b_body_t))
         return coils.realise(self.laws(nav, mode), nav.b_body_t)

@@ -25,7 +25,7 @@ class OnboardNavigator:
         ``sun_eci`` (unit), ``q_oi_wxyz``, ``omega_oi_eci_rad_s`` [rad/s]).
     determination
         ``update(readings, b_ref_eci_t, sun_ref_eci, q_oi_wxyz,
-        omega_oi_eci_rad_s, mag_valid=...) -> Navigation``.
+        omega_oi_eci_rad_s, mag_valid=...) -> Navigation`` and ``reset()``.
     """
 
     def __init__(self, ephemeris, determination):
@@ -38,3 +38,7 @@ class OnboardNavigator:
         rows = eph.rows
         return self.determination.update(readings, rows["b_eci_t"][i], rows["sun_eci"][i], rows["q_oi_wxyz"][i],
                                          rows["omega_oi_eci_rad_s"][i], mag_valid=magnetometer_fresh)
+
+    def reset(self) -> None:
+        """Start the attitude determination over (``determination.reset()``)."""
+        self.determination.reset()

@@ -45,3 +45,6 @@ class AlignedNavigator:
     def update(self, r: SensorReadings, magnetometer_fresh: bool = True) -> Navigation:
         return readings(omega=r.omega_body_rad_s, b=r.b_body_t, t=r.t_s)._replace(
             wheel_speed_rad_s=r.wheel_speed_rad_s)
+
+    def reset(self) -> None:
+        """Nothing to forget."""

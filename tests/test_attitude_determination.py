@@ -14,7 +14,11 @@ from estimation_truth import (FIELD_T, NOMINAL_RATE_RAD_S, SUN_ECI, attitude_err
                               fly_determination, kinematic_truth, readings_at)
 
 # A fine Sun sensor (0.5 deg) and a 5 deg field, as the status thresholds below are stated for.
-PARAMS = EstimatorParams(sun_sensor_sigma_rad=math.radians(0.5), magnetometer_sigma_rad=math.radians(5.0))
+# The white-noise filter of six states: these tests are about the determination's start,
+# status and health on a kinematic truth whose errors are white and whose gyro is exact.
+PARAMS = EstimatorParams(sun_sensor_sigma_rad=math.radians(0.5), magnetometer_sigma_rad=math.radians(5.0),
+                         magnetometer_correlated_sigma_rad=0.0, gyro_scale_factor_sigma=0.0,
+                         gyro_misalignment_sigma_rad=0.0, gyro_scale_sigma=7e-3)
 DT = 0.1  # [s] the control period
 
 

@@ -203,22 +203,17 @@ def test_every_law_finds_its_gains_among_the_flight_gains():
         assert type(gains[section]) is type(inspect.signature(cls).parameters["gains"].default), name
 
 
-class _Determination:
-    """An attitude determination that reports divergence until it is reset."""
+class _DivergedNavigator(AlignedNavigator):
+    """A navigator that reports divergence, and counts its resets."""
 
     def __init__(self):
         self.resets = 0
 
-    def reset(self):
-        self.resets += 1
-
-
-class _DivergedNavigator(AlignedNavigator):
-    def __init__(self):
-        self.determination = _Determination()
-
     def update(self, r, magnetometer_fresh=True):
         return super().update(r, magnetometer_fresh)._replace(status=AD_DIVERGED)
+
+    def reset(self):
+        self.resets += 1
 
 
 @pytest.mark.parametrize("mode, resets", [("detumble", 1), ("nominal", 0)])
@@ -228,5 +223,5 @@ def test_a_divergence_in_detumble_starts_the_attitude_determination_over(mode, r
     fs = build_flight_software(load_scenario("detumble" if mode == "detumble" else "nominal"))
     fs.navigator = _DivergedNavigator()
     fs(sensor_readings(t=0.1))
-    assert fs.navigator.determination.resets == resets
+    assert fs.navigator.resets == resets
     assert fs.mode == ("detumble" if mode == "detumble" else "safe")

@@ -32,18 +32,18 @@ BOOKS_LIMITS = {  # key -> the largest value allowed
 }
 BANDS = {  # key -> (absolute, relative): |got - want| <= absolute + relative |want|
     "final_mode": (0.0, 0.0),
-    "spin_rate_rpm": (1e-4, 0.0),  # [rpm] measured 2e-5
-    "bed_gravity_m_s2": (0.0, 0.005),  # measured 0.04 %
-    "bed_radius_m": (0.0, 0.002),  # measured 0.04 %
-    "spinup_energy_dissipated_bed_j": (0.0, 0.02),  # measured 0.5 %
-    "energy_dissipated_bed_j": (0.0, 0.2),  # measured 5.4 %
-    "peak_coning_deg": (0.5, 0.0),  # [deg] measured 0.14
+    "spin_rate_rpm": (4e-4, 0.0),  # [rpm] measured 1.0e-4 (the law flies on the estimated rate and K)
+    "bed_gravity_m_s2": (0.0, 0.01),  # measured 0.27 %
+    "bed_radius_m": (0.0, 0.008),  # measured 0.25 %
+    "spinup_energy_dissipated_bed_j": (0.0, 0.1),  # measured 3.0 %
+    "energy_dissipated_bed_j": (0.0, 0.2),  # measured 5.4 % (an earlier release's runs)
+    "peak_coning_deg": (0.8, 0.0),  # [deg] measured 0.25
     "despin_settle_time_s": (0.5, 0.0),  # [s] measured 0.1
-    "max_wheel_speed_rpm": (0.0, 0.003),  # measured 0.09 %
-    "final_wheel_speed_rpm": (4.0, 0.0),  # [rpm] measured 1.4
-    "attitude_error_rms_rad": (0.0, 0.003),  # measured 0.08 %
-    "angular_momentum_drift_rel": (0.0, 0.005),  # measured 0.17 %
-    "momentum_drift_max_rel": (0.0, 0.005),  # measured 0.02 %
+    "max_wheel_speed_rpm": (0.0, 0.004),  # measured 0.12 %
+    "final_wheel_speed_rpm": (4.0, 0.0),  # [rpm] measured 1.4 (an earlier release's runs)
+    "attitude_error_rms_rad": (0.0, 0.003),  # measured 0.08 % (an earlier release's runs)
+    "angular_momentum_drift_rel": (0.0, 0.13),  # measured 4.1 % (of a drift of 5e-6)
+    "momentum_drift_max_rel": (0.0, 0.008),  # measured 0.27 %
 }
 TRANSITION_TIME_BAND_S = 1.0  # the same modes in the same order, each within this of its time
 

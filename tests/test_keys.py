@@ -30,11 +30,12 @@ from controllers.checks import Bound
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS, SLOW_SEEDS, FLOWN_SEEDS = 50, 500, 3
 # Where each section's keys matter: a base scenario that flies them.
-BASE = {"star_tracker": "knowledge", "star_tracker_2": "knowledge", "estimator": "knowledge", "spin": "spin",
-        "despin": "despin"}
+BASE = {"star_tracker": "knowledge", "star_tracker_2": "knowledge", "star_tracker_3": "knowledge",
+        "estimator": "knowledge", "spin": "spin", "despin": "despin"}
 # Set beside a key so that it is read at all: a tracker's keys when it is fitted, a bed's when it flies.
 LOOSE = ["regolith.state=loose", "regolith.count=20"]
 WITH = {"star_tracker": ["star_tracker.enabled=true"], "star_tracker_2": ["star_tracker_2.enabled=true"],
+        "star_tracker_3": ["star_tracker_3.enabled=true"],
         "regolith": LOOSE, "contacts": LOOSE}
 
 
@@ -159,8 +160,10 @@ def test_the_safety_limits_have_ceilings():
 TIME_KEYS = {
     "scenario.duration_s": "grid",
     "estimator.period_s": "grid",
+    "estimator.magnetometer_correlation_time_s": "formula",  # a Gauss-Markov model's time constant
     "star_tracker.update_period_s": "grid",
     "star_tracker_2.update_period_s": "grid",
+    "star_tracker_3.update_period_s": "grid",
     "physics.timestep_s": "divisor",
     "physics.control_period_s": "multiple of the step",
     "contacts.timestep_s": "divisor",

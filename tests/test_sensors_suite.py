@@ -10,7 +10,7 @@ import pytest
 from aosat_mj.errors import ConfigError
 from aosat_mj.sensors import (
     COIL_COUPLING_DEFAULT, Gyro, GyroParams, Magnetometer, MagnetometerParams, SecondStarTrackerParams,
-    SensorSuite, StarTracker, StarTrackerParams, SunSensorParams, dipole_coupling_t_per_am2,
+    SensorSuite, StarTracker, StarTrackerParams, SunSensorParams, ThirdStarTrackerParams, dipole_coupling_t_per_am2,
 )
 from controllers.base import SensorReadings
 
@@ -20,7 +20,8 @@ DIPOLE = np.array([0.1, -0.2, 0.05])  # [A m^2]
 
 def scenario(**sections):
     base = dict(gyro=GyroParams(), magnetometer=MagnetometerParams(), sun_sensor=SunSensorParams(),
-                star_tracker=StarTrackerParams(), star_tracker_2=SecondStarTrackerParams())
+                star_tracker=StarTrackerParams(), star_tracker_2=SecondStarTrackerParams(),
+                star_tracker_3=ThirdStarTrackerParams())
     return SimpleNamespace(**{**base, **sections})
 
 
@@ -92,7 +93,7 @@ def test_each_head_has_its_own_stream_and_a_second_does_not_shift_the_first():
     second = [s for r in two for s in r.star_solutions if s.head == 1]
     assert len(second) == len(first) == 3  # 1 Hz over 3 s
     alone = StarTracker(SecondStarTrackerParams(enabled=True),
-                        np.random.default_rng(np.random.SeedSequence(7).spawn(5)[4]), head=1)
+                        np.random.default_rng(np.random.SeedSequence(7).spawn(6)[4]), head=1)
     assert second[0].q_bi_wxyz.tolist() == alone.read(
         0.0, np.eye(3), np.zeros(3), np.array([0.0, 0.8, -0.6]), False, np.array([0.0, 0.0, 1.0]),
         1.2).q_bi_wxyz.tolist()

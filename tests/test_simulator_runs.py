@@ -227,13 +227,15 @@ def test_same_seed_same_run_bit_for_bit():
 SEEDED_RECORDS = {"b_meas_body_t", "sun_valid", "gyro_bias_rad_s", "q_bi_est_wxyz", "omega_bi_est_body_rad_s",
                   "gyro_bias_est_rad_s", "attitude_sigma3_rad", "gyro_bias_sigma3_rad_s", "rate_sigma3_rad_s",
                   "ad_status", "attitude_error_body_rad", "attitude_error_rad", "rate_error_body_rad_s",
-                  "gyro_bias_error_rad_s"}
+                  "gyro_bias_error_rad_s", "gyro_sensitivity_est"}
 
 
 def test_other_seed_other_noise_same_physics():
     # The gyro's mounting errors off (they are drawn per seed too, and at 35 rpm a
-    # 0.3 deg misalignment alone moves a reading by 0.02 rad/s): the noise remains.
-    quiet = ["gyro.misalignment_sigma_rad=0", "gyro.scale_factor_error_sigma=0"]
+    # 0.3 deg misalignment alone moves a reading by 0.02 rad/s), and the filter told so
+    # (its estimate of them would move the rate as much): the noise remains.
+    quiet = ["gyro.misalignment_sigma_rad=0", "gyro.scale_factor_error_sigma=0",
+             "estimator.gyro_scale_factor_sigma=0", "estimator.gyro_misalignment_sigma_rad=0"]
     (first, gyro_first), (other, gyro_other) = _run_with_spy(3, overrides=quiet), _run_with_spy(4, overrides=quiet)
     # Gyro white noise is 3.5e-5 / sqrt(0.1 s) = 1.1e-4 rad/s per sample, the bias
     # 3.9e-5 rad/s (1 sigma) and the bias estimates differ too: two seeds must differ

@@ -1,8 +1,8 @@
 """Seeded sensor models as flown: rate gyro, magnetometer, Sun sensor and an optional star tracker.
 
 Each sensor is a frozen parameter dataclass (a scenario section: ``[gyro]``,
-``[magnetometer]``, ``[sun_sensor]``, ``[star_tracker]`` and ``[star_tracker_2]``, the
-star tracker's two heads) and a small object
+``[magnetometer]``, ``[sun_sensor]``, and ``[star_tracker]``, ``[star_tracker_2]`` and
+``[star_tracker_3]``, the star tracker's three heads) and a small object
 that owns its random state (the gyro's bias too). ``perfect=True`` returns
 the truth exactly and draws no random numbers.
 
@@ -31,6 +31,7 @@ from aosat_mj.sensors.magnetometer import (
 from aosat_mj.sensors.mounting import dipole_coupling_t_per_am2, mounting_matrix, rotation_matrix
 from aosat_mj.sensors.star_tracker import (
     ARCSEC_RAD, STAR_TRACKER_SECTIONS, SecondStarTrackerParams, StarSolution, StarTracker, StarTrackerParams,
+    ThirdStarTrackerParams,
 )
 from aosat_mj.sensors.suite import SensorSuite
 from aosat_mj.sensors.sun_sensor import SUN_SENSOR_KINDS, SunSensor, SunSensorParams
@@ -40,5 +41,5 @@ __all__ = [
     "GYRO_RATE_RANDOM_WALK_DEFAULT", "GYRO_SCALE_FACTOR_SIGMA_DEFAULT", "MAGNETOMETER_FROM_COILS_M",
     "STAR_TRACKER_SECTIONS", "SUN_SENSOR_KINDS", "Gyro", "GyroParams", "Magnetometer", "MagnetometerParams",
     "SecondStarTrackerParams", "SensorSuite", "StarSolution", "StarTracker", "StarTrackerParams", "SunSensor",
-    "SunSensorParams", "dipole_coupling_t_per_am2", "mounting_matrix", "rotation_matrix",
+    "SunSensorParams", "ThirdStarTrackerParams", "dipole_coupling_t_per_am2", "mounting_matrix", "rotation_matrix",
 ]

@@ -1,6 +1,6 @@
 """Optional star-tracker heads: the attitude of the body relative to ECI, when the sky allows.
 
-Up to two heads (sections ``[star_tracker]`` and ``[star_tracker_2]``), each
+Up to three heads (sections ``[star_tracker]``, ``[star_tracker_2]`` and ``[star_tracker_3]``), each
 with its own boresight, accuracy, rate limit, exclusions, update period and
 random stream: each is an independent measurement, and the flight software
 fuses them as such.
@@ -96,6 +96,18 @@ class SecondStarTrackerParams(StarTrackerParams):
     boresight_body: tuple[float, float, float] = (1.0, 0.0, 0.0)
 
     SECTION: ClassVar[str] = STAR_TRACKER_SECTIONS[1]
+
+
+@dataclass(frozen=True)
+class ThirdStarTrackerParams(StarTrackerParams):
+    """The third head (``[star_tracker_3]``): by default on the -x face, the spin axis's other end.
+
+    With the Sun near one end of the spin axis the other keeps the stars. Off by default.
+    """
+
+    boresight_body: tuple[float, float, float] = (-1.0, 0.0, 0.0)
+
+    SECTION: ClassVar[str] = STAR_TRACKER_SECTIONS[2]
 
 
 def tracker_axes(boresight) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:

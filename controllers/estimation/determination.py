@@ -25,7 +25,8 @@ Once per control step, ``AttitudeDetermination.update``:
    covariance is not finite, an attitude 3-sigma exceeds ``diverged_sigma3_rad``, or
    the mean normalised innovation squared per degree of freedom over the last
    ``divergence_window`` updates exceeds ``divergence_nis_per_dof``. A diverged filter
-   stays diverged, and stops updating, until ``reset()``. Otherwise ``AD_FINE`` when
+   stays diverged, and stops updating, until ``reset()``. With the field's correlated error
+   carried, also when its estimate exceeds ``diverged_direction_error_sigmas`` of its sigma. Otherwise ``AD_FINE`` when
    every attitude 3-sigma is within ``fine_sigma3_rad``, else ``AD_COARSE``.
 """
 
@@ -38,7 +39,7 @@ import numpy as np
 
 from controllers.base import AD_COARSE, AD_DIVERGED, AD_FINE, AD_NONE, Navigation, SensorReadings
 from controllers.checks import check_positive
-from controllers.estimation.mekf import MultiplicativeEKF, sensitivity_prior
+from controllers.estimation.mekf import MultiplicativeEKF, head_covariance, sensitivity_prior
 from controllers.estimation.params import EstimatorParams
 from controllers.estimation.wahba import quest, quest_covariance
 
@@ -69,6 +70,7 @@ class AttitudeDetermination:
         self.control_period_s = float(control_period_s)
         self._steps_per_update = max(1, round(params.period_s / control_period_s))
         self._sin_min_angle = math.sin(math.radians(params.min_vector_angle_deg))
+        self._field_correlated = params.magnetometer_correlated_sigma_rad > 0.0
         self._none_sigma3 = _frozen((math.pi,) * 3)
         self._none_bias_sigma3 = _frozen((3.0 * params.initial_bias_sigma_rad_s,) * 3)
         self.reset()
@@ -164,23 +166,28 @@ class AttitudeDetermination:
     def _start_from_star(self, solution) -> None:
         """The filter from one head's solution, with its covariance, R = s_c^2 (I - z z^T) + s_r^2 z z^T."""
         p = self.params
-        z = np.asarray(solution.boresight_body, dtype=float)
-        zz = np.outer(z, z)
-        cov = p.star_tracker_sigma_rad ** 2 * (np.eye(3) - zz) + p.star_tracker_roll_sigma_rad ** 2 * zz
+        cov = head_covariance(solution.boresight_body, p.star_tracker_sigma_rad, p.star_tracker_roll_sigma_rad)
         self._start(tuple(solution.q_bi_wxyz.tolist()), cov)
 
     def _start(self, q_bi_wxyz, attitude_cov: np.ndarray) -> None:
         """The filter from attitude ``q_bi_wxyz`` and its covariance (3, 3); bias (and K) at their priors."""
         p = self.params
         carried = p.gyro_scale_factor_sigma > 0.0 or p.gyro_misalignment_sigma_rad > 0.0
-        cov = np.zeros((15, 15) if carried else (6, 6))
+        n = 15 if carried else 6
+        sigma_c = p.magnetometer_correlated_sigma_rad
+        cov = np.zeros((n + 3, n + 3) if sigma_c > 0.0 else (n, n))
         cov[:3, :3] = attitude_cov + p.initial_attitude_sigma_rad ** 2 * np.eye(3)
         cov[3:6, 3:6] = p.initial_bias_sigma_rad_s ** 2 * np.eye(3)
         if carried:
-            cov[6:, 6:] = np.diag(sensitivity_prior(p.gyro_scale_factor_sigma, p.gyro_misalignment_sigma_rad))
+            cov[6:15, 6:15] = np.diag(sensitivity_prior(p.gyro_scale_factor_sigma, p.gyro_misalignment_sigma_rad))
+        if sigma_c > 0.0:
+            cov[n:, n:] = sigma_c ** 2 * np.eye(3)
         self.filter = MultiplicativeEKF(q_bi_wxyz, (0.0, 0.0, 0.0), cov, p.gyro_noise_density_rad_s_rthz,
                                         p.gyro_rate_random_walk_rad_s2_rthz, p.gyro_scale_sigma,
-                                        sensitivity=(0.0,) * 9 if carried else None)
+                                        sensitivity=(0.0,) * 9 if carried else None,
+                                        correlated_error=(sigma_c, p.magnetometer_correlation_time_s,
+                                                          p.magnetometer_correlation_turn_rad)
+                                        if sigma_c > 0.0 else None)
         self._count = 0
         self._assess()
 
@@ -210,7 +217,8 @@ class AttitudeDetermination:
             mag_b = readings.b_body_t.tolist()
             mag_r = b_ref_eci_t.tolist()
             if all(map(math.isfinite, mag_b + mag_r)) and any(mag_b) and any(mag_r):
-                vectors.append((mag_b, mag_r, p.magnetometer_sigma_rad))
+                vectors.append((mag_b, mag_r, p.magnetometer_sigma_rad, True) if self._field_correlated
+                               else (mag_b, mag_r, p.magnetometer_sigma_rad))
         attitudes = [(s.q_bi_wxyz.tolist(), s.boresight_body, p.star_tracker_sigma_rad,
                       p.star_tracker_roll_sigma_rad) for s in readings.star_solutions]
         nis, dof = f.update(vectors, attitudes)
@@ -235,11 +243,16 @@ class AttitudeDetermination:
         finite = math.isfinite(sum(f.q_bi) + sum(f.bias) + sum(att3) + sum(bias3))
         inconsistent = (len(self._window) >= p.divergence_window
                         and self._window_nis > p.divergence_nis_per_dof * self._window_dof)
+        if self._field_correlated:  # a field error beyond its model: a fault taken into that state
+            ex, ey, ez = f.direction_error
+            limit = p.diverged_direction_error_sigmas * p.magnetometer_correlated_sigma_rad
+            inconsistent = inconsistent or not ex * ex + ey * ey + ez * ez <= limit * limit
         if not finite or inconsistent or not worst <= p.diverged_sigma3_rad:
             self.status = AD_DIVERGED
             if not finite:  # keep the outputs finite: the estimate is flagged, not NaN
                 f.q_bi, f.bias = _IDENTITY, (0.0, 0.0, 0.0)
                 f.sensitivity = None if f.sensitivity is None else (0.0,) * 9
+                f.direction_error = (0.0, 0.0, 0.0)
                 self._att_sigma3 = self._none_sigma3
                 self._bias_sigma3 = self._none_bias_sigma3
                 self._bias = _frozen((0.0, 0.0, 0.0))

@@ -63,6 +63,9 @@ W(w)[i, 3 i + j] = w_j, and so Phi13 = Phi12 W(omega_mean), Phi33 = I, with no p
 noise on k (a constant). Reset: k_hat <- k_hat + dk_hat. Column j of K is observable
 only while the body turns about axis j: in the spin, the spin axis's column (its scale
 factor and how much of the spin the other two axes read); at the orbit rate, hardly any.
+Optionally, three more states after those: a time-correlated error of the measured
+directions flagged as correlated (the field's), a first-order Gauss-Markov process in body
+axes (``correlated.py``); their updates then take the textbook form in m dimensions.
 Each update returns its normalised innovation squared y^T S^-1 y, S = H P H^T + R,
 chi-square with 2 (vector) or 3 (quaternion) degrees of freedom when consistent.
 """
@@ -74,6 +77,7 @@ import math
 import numpy as np
 
 from controllers.smallmat import matmul
+from controllers.estimation.correlated import gauss_markov_decay, kalman_update
 from controllers.estimation.quaternion import (qconj, qmul, qnormalize, quat_from_rotvec,
                                                rotate_inverse, rotvec_from_quat)
 
@@ -104,6 +108,13 @@ def sensitivity_prior(scale_sigma: float, misalignment_sigma_rad: float) -> list
     """The variances of K's nine elements, row by row: scale factors on the diagonal,
     misalignments off it (1 sigma each)."""
     return [(scale_sigma if i % 4 == 0 else misalignment_sigma_rad) ** 2 for i in range(9)]
+
+
+def head_covariance(boresight_body, sigma_cross_rad: float, sigma_roll_rad: float) -> np.ndarray:
+    """A star-tracker head's attitude covariance (3, 3) in body axes [rad^2]:
+    R = s_c^2 (I - z z^T) + s_r^2 z z^T for a unit boresight z."""
+    zz = np.outer(boresight_body, boresight_body)
+    return sigma_cross_rad ** 2 * (np.eye(3) - zz) + sigma_roll_rad ** 2 * zz
 
 
 def _tangent_rows(h):
@@ -144,15 +155,24 @@ class MultiplicativeEKF:
         Initial estimate of the gyro's sensitivity error K [-], row by row (scale factors
         on the diagonal, misalignments off it), carried as nine more states; None: not
         estimated.
+    correlated_error : (sigma_rad, tau_s) or (sigma_rad, tau_s, turn_rad) or None
+        The steady-state 1 sigma [rad] per axis, the correlation time [s] and turn [rad]
+        (0: by time alone) of the correlated error of the directions ``update`` is told
+        are correlated, carried as three more states (last, starting at 0); None: not
+        carried. ``covariance`` then has these three too.
     """
 
     def __init__(self, q_bi_wxyz, bias_rad_s, covariance, gyro_noise_density_rad_s_rthz: float,
                  gyro_rate_random_walk_rad_s2_rthz: float, gyro_scale_sigma: float = 0.0,
-                 sensitivity=None):
+                 sensitivity=None, correlated_error=None):
         self.q_bi = qnormalize(tuple(float(v) for v in q_bi_wxyz))
         self.bias = tuple(float(v) for v in bias_rad_s)
         self.sensitivity = None if sensitivity is None else tuple(float(v) for v in sensitivity)
         n = 6 if self.sensitivity is None else 15
+        # Where the correlated error's states begin, its sigma and tau; None: not carried.
+        self._ce = None if correlated_error is None else (n, *map(float, (tuple(correlated_error) + (0.0,))[:3]))
+        self.direction_error = (0.0, 0.0, 0.0)  # [rad] the correlated error's estimate, body axes
+        n += 0 if correlated_error is None else 3
         self.P = np.array(covariance, dtype=float).reshape(n, n).copy()
         self._sv2 = float(gyro_noise_density_rad_s_rthz) ** 2
         self._su2 = float(gyro_rate_random_walk_rad_s2_rthz) ** 2
@@ -227,9 +247,10 @@ class MultiplicativeEKF:
         # Phi11 = R(dq)^T, Phi13 = Phi12 W(omega_mean).
         if self.sensitivity is not None:
             phi12 = [row + [row[i] * w for i in range(3) for w in mean_rate] for row in phi12]
-        a = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)] + phi12[0],
-                      [2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)] + phi12[1],
-                      [2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)] + phi12[2]])
+        pad = [] if self._ce is None else [0.0, 0.0, 0.0]  # the measurement errors do not feed dtheta
+        a = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)] + phi12[0] + pad,
+                      [2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)] + phi12[1] + pad,
+                      [2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)] + phi12[2] + pad])
         p = self.P
         ap = matmul(a, p)
         rate2 = mean_rate[0] ** 2 + mean_rate[1] ** 2 + mean_rate[2] ** 2
@@ -242,6 +263,11 @@ class MultiplicativeEKF:
             p[i, i + 3] += q12
             p[i + 3, i + 3] += q22
         p[3:, :3] = p[:3, 3:].T
+        if self._ce is not None:
+            first, sigma, tau, turn = self._ce
+            # Decorrelated by time and by the body's turn (the error's inertial part turns in body axes).
+            lag = t / tau + (math.sqrt(rate2) * t / turn if turn > 0.0 else 0.0)
+            self.direction_error = gauss_markov_decay(p, self.direction_error, first, sigma, lag)
         self._start_interval()
 
     def update(self, vectors=(), attitudes=()) -> tuple[float, int]:
@@ -262,9 +288,11 @@ class MultiplicativeEKF:
 
         Parameters
         ----------
-        vectors : sequence of (b_meas_body, r_ref_eci, sigma_rad)
+        vectors : sequence of (b_meas_body, r_ref_eci, sigma_rad) or (..., correlated)
             Unit vectors measured in body axes (3 floats), their references (ECI) and
-            their errors about each axis across the line of sight [rad].
+            their white errors about each axis across the line of sight [rad]; with
+            ``correlated`` true, a filter that carries the correlated error takes it as
+            this vector's too (``_update_correlated``).
         attitudes : sequence of (q_meas_bi_wxyz, boresight_body, sigma_cross_rad, sigma_roll_rad)
             Measured attitudes (star-tracker heads): q_BI (4 floats), the head's
             unit boresight in B, and its errors across and about it [rad]. With
@@ -276,6 +304,8 @@ class MultiplicativeEKF:
             The normalised innovation squared of the update and its degrees of
             freedom (2 per vector, 3 per attitude); (0.0, 0) when given nothing.
         """
+        if self._ce is not None:
+            return self._update_correlated(vectors, attitudes) if (vectors or attitudes) else (0.0, 0)
         j = [0.0] * 9
         g = [0.0, 0.0, 0.0]
         yry = 0.0
@@ -331,16 +361,61 @@ class MultiplicativeEKF:
         p_left = p[:, :3]
         p = p - matmul(matmul(p_left, mj), p_left.T)
         self.P = 0.5 * (p + p.T)
+        self._reset(dx)
+        return nis, dof
+
+    def _update_correlated(self, vectors, attitudes) -> tuple[float, int]:
+        """``update`` in m dimensions, the correlated error's states in H (``correlated.py``)."""
+        first = self._ce[0]
+        n = self.P.shape[0]
+        rows, ys, blocks = [], [], []
+        q = self.q_bi
+        ex, ey, ez = self.direction_error
+        for b_meas, r_ref, sigma, *flag in vectors:
+            bx, by, bz = b_meas
+            nb = math.sqrt(bx * bx + by * by + bz * bz)
+            rx, ry, rz = r_ref
+            nr = math.sqrt(rx * rx + ry * ry + rz * rz)
+            h = rotate_inverse(q, (rx / nr, ry / nr, rz / nr))
+            e1, e2 = _tangent_rows(h)
+            correlated = bool(flag and flag[0])
+            ux, uy, uz = (bx / nb - ex, by / nb - ey, bz / nb - ez) if correlated else (bx / nb, by / nb, bz / nb)
+            ys += [e1[0] * ux + e1[1] * uy + e1[2] * uz, e2[0] * ux + e2[1] * uy + e2[2] * uz]
+            r1, r2 = np.zeros(n), np.zeros(n)
+            r1[:3], r2[:3] = (-e2[0], -e2[1], -e2[2]), e1
+            if correlated:
+                r1[first:first + 3], r2[first:first + 3] = e1, e2
+            rows += [r1, r2]
+            blocks.append(sigma * sigma * np.eye(2))
+        for q_meas, z, sigma_cross, sigma_roll in attitudes:
+            ys += list(rotvec_from_quat(qmul(qconj(q), tuple(q_meas))))
+            rows += [np.eye(1, n, i)[0] for i in range(3)]
+            blocks.append(head_covariance(z, sigma_cross, sigma_roll))
+        m = len(ys)
+        r = np.zeros((m, m))
+        at = 0
+        for blk in blocks:
+            k = blk.shape[0]
+            r[at:at + k, at:at + k] = blk
+            at += k
+        dx, self.P, nis = kalman_update(self.P, np.array(rows), np.array(ys), r)
+        self._reset(dx.tolist())
+        return nis, m
+
+    def _reset(self, dx) -> None:
+        """Fold the error-state estimate dx (n floats) into the state; the error state is zero again."""
         turned = qmul(qconj(self._q_start), self.q_bi)  # the propagation so far this interval
         self.q_bi = qnormalize(qmul(self.q_bi, quat_from_rotvec(dx[:3])))
         self.bias = (self.bias[0] + dx[3], self.bias[1] + dx[4], self.bias[2] + dx[5])
         if self.sensitivity is not None:
-            self.sensitivity = tuple(k + d for k, d in zip(self.sensitivity, dx[6:]))
+            self.sensitivity = tuple(k + d for k, d in zip(self.sensitivity, dx[6:15]))
+        if self._ce is not None:
+            first = self._ce[0]
+            self.direction_error = tuple(e + d for e, d in zip(self.direction_error, dx[first:first + 3]))
         # Re-anchor so that the next Phi11 sees the propagation alone, not the reset.
         self._q_start = qmul(self.q_bi, qconj(turned))
         self._p11 = self.P[:3, :3].tolist()
         self._cache_growth()
-        return nis, dof
 
     def update_vector(self, b_meas_body, r_ref, sigma_rad: float) -> float:
         """``update`` on one unit vector; returns its NIS (2 degrees of freedom)."""
@@ -396,8 +471,10 @@ class MultiplicativeEKF:
     def rate_sigma3(self, omega_hat_rad_s, sample_period_s: float) -> tuple[float, float, float]:
         """3-sigma [rad/s] per body axis of the rate estimate omega_hat (3 floats) of one gyro
         sample of ``sample_period_s`` [s]: its error -(dbeta + W(omega_hat) dk + eta_v) has the
-        covariance of the bias (and the sensitivity) plus the white noise sigma_v^2 / T."""
-        white = self._sv2 / sample_period_s
+        covariance of the bias (and the sensitivity) plus the white noise sigma_v^2 / T, plus
+        (s |omega_hat|)^2 for the scale-factor and misalignment error the state does not carry."""
+        wx, wy, wz = omega_hat_rad_s
+        white = self._sv2 / sample_period_s + self._scale ** 2 * (wx * wx + wy * wy + wz * wz)
         p = self.P
         if self.sensitivity is None:
             var = p.diagonal()[3:6].tolist()
@@ -406,5 +483,5 @@ class MultiplicativeEKF:
             for i in range(3):
                 g[i, i] = 1.0
                 g[i, 3 + 3 * i:6 + 3 * i] = omega_hat_rad_s
-            var = np.einsum("ij,ij->i", matmul(g, p[3:, 3:]), g).tolist()
+            var = np.einsum("ij,ij->i", matmul(g, p[3:15, 3:15]), g).tolist()
         return tuple(3.0 * math.sqrt(max(v, 0.0) + white) for v in var)

@@ -41,10 +41,10 @@ class EstimatorParams:
     Atlantic), and that error dominates. An onboard table of higher degree
     (``flight.field_degree``) earns a smaller figure: 6.5, 2.9, 1.35, 0.33 and
     0.10 deg RMS at degrees 2, 3, 4, 6 and 8, to which the coils' residual field
-    and the orbit's drift add about a degree. The default, 2 deg, is for the
-    default onboard table, degree 8: it gave 0.036 rad (p99) of attitude error
-    and met requirement 1 in the spin, where 1 deg gave 2e-3 rad/s of rate
-    error (the filter then trusts the field more than its errors deserve).
+    and the orbit's drift add about a degree. Most of that error lasts minutes, and
+    the filter carries it as three states (``magnetometer_correlated_sigma_rad``,
+    2 deg for the default degree-8 table), leaving 1 deg as white; as white noise
+    alone (2 deg) the filter claimed an attitude three times better than it had.
     With the dipole table (degree 1) use 10 deg, that table's RMS: with 5 deg
     the innovation test took the South Atlantic for a divergence in 5 of 40
     one-orbit runs.
@@ -53,21 +53,31 @@ class EstimatorParams:
     type: str = "mekf"
     gyro_noise_density_rad_s_rthz: float = math.radians(0.12 / 60.0)  # [rad/s/sqrt(Hz)] 3.49e-5
     gyro_rate_random_walk_rad_s2_rthz: float = _BIAS_STABILITY_RAD_S / 60.0  # [rad/s^2/sqrt(Hz)]
-    # [-] the gyro's scale-factor and misalignment error, relative (1 sigma per axis):
-    # the ADIS16460's +-1 deg axis-to-frame misalignment and +-1 % sensitivity, read
-    # as 3 sigma, give sqrt(5.8e-3^2 + 3.3e-3^2) = 6.7e-3. The state does not carry
-    # them, so the filter inflates its attitude noise by this times the rate: at a
-    # 35 rpm tumble that is 0.026 rad a second, which the filter must not mistake
-    # for a divergence.
-    gyro_scale_sigma: float = 7e-3
+    # [-] the gyro's scale-factor and misalignment error the state does not account for,
+    # relative (1 sigma per axis): the filter adds this times the rate to its attitude noise
+    # and to the rate's 3-sigma. With K carried (below) it is what K's estimate has not
+    # learned: the references' systematic errors pull it. 3.5e-3 made the spin's attitude
+    # and rate NEES 2-3.4 (docs/attitude_determination.md); without K, the ADIS16460's
+    # +-1 deg and +-1 % read as 3 sigma give sqrt(5.8e-3^2 + 3.3e-3^2) = 6.7e-3.
+    gyro_scale_sigma: float = 3.5e-3
     # The gyro's sensitivity error K (scale factors and misalignments) carried in the state
     # when either prior is > 0: the 1 sigma the filter starts from, per diagonal element [-]
     # and per off-diagonal one [rad]. The ADIS16460's +-1 % and +-1 deg read as 3 sigma give
     # 3.3e-3 and 5.8e-3. A column of K is observable only while the body turns about its
     # axis: the spin axis's in the spin. 0 and 0: not carried.
-    gyro_scale_factor_sigma: float = 0.0
-    gyro_misalignment_sigma_rad: float = 0.0
-    magnetometer_sigma_rad: float = math.radians(2.0)  # [rad] per axis across the field
+    gyro_scale_factor_sigma: float = 0.01 / 3.0
+    gyro_misalignment_sigma_rad: float = math.radians(1.0 / 3.0)
+    # [rad] per axis across the field: the field direction's white error against the onboard
+    # model (with the correlated error below carried; 2 deg was the whole of it without).
+    magnetometer_sigma_rad: float = math.radians(1.0)
+    # The field direction's time-correlated error against the onboard model (the table's
+    # truncation, the orbit's drift, the magnetometer's bias and mounting, the coils'
+    # residual), carried as three Gauss-Markov states in body axes when its sigma is > 0:
+    # 1 sigma per axis [rad], correlation time [s] and correlation turn [rad] (the error's
+    # inertial part turns in body axes with the body; 0: by time alone).
+    magnetometer_correlated_sigma_rad: float = math.radians(2.0)
+    magnetometer_correlation_time_s: float = 600.0
+    magnetometer_correlation_turn_rad: float = 1.0
     # [rad] per axis across the line of sight: the coarse Sun sensors' 3 deg
     sun_sensor_sigma_rad: float = math.radians(3.0)
     # [rad] a star-tracker head's error across its boresight and about it (1 sigma): the
@@ -86,6 +96,10 @@ class EstimatorParams:
     # room for onboard models up to three times worse than their sigma.
     divergence_nis_per_dof: float = 9.0
     diverged_sigma3_rad: float = math.pi  # [rad] an attitude 3-sigma beyond this: diverged
+    # The field's correlated error estimated beyond this many of its sigmas: diverged. A
+    # fault (a magnetometer bias of tens of uT) would otherwise be taken into that state,
+    # the innovations would stay small and the attitude would be wrong unseen.
+    diverged_direction_error_sigmas: float = 5.0
 
     _SIGMA: ClassVar[Bound] = Bound(_MIN_SIGMA_RAD, math.pi, why="1 sigma")
     BOUNDS: ClassVar[dict[str, Bound]] = {
@@ -94,6 +108,9 @@ class EstimatorParams:
         "gyro_scale_sigma": Bound(0.0, 0.1), "gyro_scale_factor_sigma": Bound(0.0, 0.1, why="0: not estimated"),
         "gyro_misalignment_sigma_rad": Bound(0.0, 0.1, why="0: not estimated"),
         "initial_attitude_sigma_rad": Bound(0.0, math.pi),
+        "magnetometer_correlated_sigma_rad": Bound(0.0, math.pi, why="0: not carried"),
+        "magnetometer_correlation_time_s": POSITIVE,
+        "magnetometer_correlation_turn_rad": Bound(0.0, None, why="0: time alone"),
         "magnetometer_sigma_rad": _SIGMA, "sun_sensor_sigma_rad": _SIGMA, "star_tracker_sigma_rad": _SIGMA,
         "star_tracker_roll_sigma_rad": _SIGMA,
         "fine_sigma3_rad": Bound(_MIN_SIGMA_RAD, math.pi),
@@ -102,6 +119,7 @@ class EstimatorParams:
         "min_vector_angle_deg": Bound(1.0, 90.0, why="TRIAD needs 1 deg at least"),
         "divergence_window": Bound(1, None, why="updates"),
         "divergence_nis_per_dof": Bound(1.0, None, low_open=True, why="a consistent filter's mean is 1"),
+        "diverged_direction_error_sigmas": Bound(1.0, None, why="sigmas of the correlated error"),
     }
 
     def __post_init__(self):

@@ -1,0 +1,102 @@
+"""A time-correlated error of a measured direction, carried in the MEKF as three more states.
+
+The field the magnetometer measures departs from the onboard model by errors that
+last: the onboard table's truncation and the orbit's drift (both functions of the
+position), the magnetometer's bias and misalignment, the coils' residual field.
+Updated once a second as white noise, they are averaged as if independent, and the
+filter reports an attitude many times better than it is. The textbook remedy for
+coloured measurement noise is to carry it as states (Brown and Hwang, *Introduction
+to Random Signals and Applied Kalman Filtering*, 4th ed., 2012, state augmentation
+for a Gauss-Markov measurement error; Bryson and Henrikson, "Estimation using sampled
+data containing sequentially correlated noise", Journal of Spacecraft and Rockets,
+1968).
+
+Model: the measured unit vector is b = h + e_perp + v, with h = A r the predicted
+direction, v white (sigma_w per axis across the line of sight) and e (3, body axes,
+[rad] as a small turn of the direction) a first-order Gauss-Markov process of
+steady-state sigma s and correlation time tau:
+
+    e(t + T) = phi e(t) + w,  phi = exp(-T / tau - |omega| T / theta),  Cov(w) = s^2 (1 - phi^2) I,
+
+decorrelated by time and, with a correlation turn theta > 0, by the body's turn |omega| T:
+the part of the error fixed in inertial space (the model's) turns in body axes as the
+body does, so in a 1 rpm spin it changes within seconds, while in nominal pointing it
+lasts.
+
+Only e's components across h are seen: in the tangent basis (e1, e2, h) the residual
+rows are y = (e1 . b, e2 . b) less (e1 . e_hat, e2 . e_hat), with H = [[-e2^T, 0, e1^T],
+[e1^T, 0, e2^T]] over (dtheta, ..., de). Body axes suit the errors fixed to the bus
+(the magnetometer's bias and mounting, the coils); the model's errors move with the
+position, at the orbit's pace, which tau describes, and turn in body axes with the body,
+which theta describes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controllers.smallmat import matmul, weighted_sum
+
+
+def gauss_markov_decay(p: np.ndarray, estimate, first: int, sigma: float, lag: float) -> tuple:
+    """Propagate the three error states at ``first`` of covariance ``p`` (n, n, in place) by ``lag``
+    correlation lengths (T / tau for a time T), phi = exp(-lag).
+
+    Returns the decayed estimate (3 floats). The states are measurement errors: nothing else
+    in the transition couples to them, so their rows and columns scale by phi alone.
+    """
+    phi = math.exp(-lag)
+    s = slice(first, first + 3)
+    p[s, :] *= phi
+    p[:, s] *= phi
+    q = sigma * sigma * (1.0 - phi * phi)
+    for i in range(first, first + 3):
+        p[i, i] += q
+    return tuple(phi * v for v in estimate)
+
+
+def kalman_update(p: np.ndarray, h: np.ndarray, y: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The textbook update: (dx (n,), P+ (n, n), NIS) for residual y (m,), H (m, n) and R (m, m).
+
+    K = P H^T S^-1 with S = H P H^T + R; P+ = P - K S K^T = P - (P H^T) S^-1 (P H^T)^T,
+    symmetrised; NIS = y^T S^-1 y. S^-1 by its Cholesky factor, written out (no LAPACK or
+    BLAS call: the same bits on every CPU, as ``controllers.smallmat``'s).
+    """
+    ph = matmul(p, np.ascontiguousarray(h.T))  # (n, m)
+    s = (matmul(h, ph) + r).tolist()
+    m = len(s)
+    low = [[0.0] * m for _ in range(m)]  # S = L L^T
+    for j in range(m):
+        row = low[j]
+        for i in range(j, m):
+            acc = s[i][j]
+            for k in range(j):
+                acc -= low[i][k] * row[k]
+            if i == j:
+                if not acc > 0.0:
+                    raise ValueError(f"kalman_update: S is not positive definite (pivot {acc!r})")
+                row[j] = math.sqrt(acc)
+            else:
+                low[i][j] = acc / row[j]
+    kt = np.array(ph.T)  # (m, n), solved in place into S^-1 (P H^T)^T = K^T
+    z = [float(v) for v in y]  # solved in place into S^-1 y
+    for i in range(m):  # L w = b
+        for k in range(i):
+            kt[i] -= low[i][k] * kt[k]
+            z[i] -= low[i][k] * z[k]
+        kt[i] /= low[i][i]
+        z[i] /= low[i][i]
+    for i in reversed(range(m)):  # L^T x = w
+        for k in range(i + 1, m):
+            kt[i] -= low[k][i] * kt[k]
+            z[i] -= low[k][i] * z[k]
+        kt[i] /= low[i][i]
+        z[i] /= low[i][i]
+    dx = weighted_sum(np.array(y, dtype=float), kt)
+    out = p - matmul(ph, kt)
+    nis = 0.0
+    for a, b in zip(y, z):
+        nis += float(a) * b
+    return dx, 0.5 * (out + out.T), nis
