@@ -69,10 +69,6 @@ _STIM210 = {
 # large as 6e-4 rad/s, which the bias state's slow random walk cannot follow.
 _ADIS_SENSITIVITY = {"estimator": {"gyro_scale_factor_sigma": 0.01 / 3.0,
                                    "gyro_misalignment_sigma_rad": math.radians(1.0 / 3.0)}}
-# With K carried, the attitude noise that stands in for the K the state does not carry
-# (estimator.gyro_scale_sigma) counts it twice: off, the spin's rate error halves and the
-# filter stays consistent (docs/mission.md). The trade's sensitivity designs were flown with it.
-_NO_SCALE_INFLATION = {"estimator": {"gyro_scale_sigma": 0.0}}
 
 
 def _head(section: str, boresight, limb_rad: float = _SPIN_AXIS_LIMB_EXCLUSION_RAD) -> dict:
@@ -129,7 +125,7 @@ _TRADE = (
            2 * _HEAD_KG + _STIM_KG, 2 * _HEAD_W + _STIM_W),
     Design("three-heads-sensitivity", "three heads on +x, -x and -z, the gyro's sensitivity in the filter",
            _merge(_head("star_tracker", (0, 0, -1), _ZENITH_LIMB_EXCLUSION_RAD), _head("star_tracker_2", (1, 0, 0)),
-                  _head("star_tracker_3", (-1, 0, 0)), _ADIS_SENSITIVITY, _NO_SCALE_INFLATION),
+                  _head("star_tracker_3", (-1, 0, 0)), _ADIS_SENSITIVITY),
            3 * _HEAD_KG, 3 * _HEAD_W),
 )
 RECOMMENDED = "three-heads-sensitivity"

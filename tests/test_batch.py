@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 
 from aosat_mj.batch import execution
 from aosat_mj.batch import flatten_summary, load_sweep, run_batch, run_one, run_seed, toml_literal
+from aosat_mj.batch.results import results_table
 from aosat_mj.cli import main
 from aosat_mj.flight_software import build_flight_software
 from aosat_mj.records import output_rows
@@ -365,6 +366,7 @@ def test_mission_and_sensor_trade_fly_each_design_they_name():
     assert designs == ["paper"] * 40 + ["recommended"] * 40
     recommended = mission.runs[40].scenario
     assert recommended.star_tracker.enabled and recommended.star_tracker_2.enabled
+    assert recommended.star_tracker_3.enabled and recommended.star_tracker.boresight_body == (0.0, 0.0, -1.0)
     assert recommended.estimator.gyro_scale_factor_sigma > 0.0
     assert not mission.runs[0].scenario.star_tracker.enabled
     assert [e.action for e in recommended.events] == ["release", "mode", "mode"]
@@ -403,10 +405,23 @@ def test_spin_mc_quick_runs_end_to_end(tmp_path, capsys):
 
 def test_flatten_summary_keeps_scalars_and_counts_fail_safes():
     summary = {"a": 1.5, "b": None, "mode": "spin", "release": {"t_s": 10.0, "n": 3},
-               "mode_transitions": [{"t_s": 1.0, "reason": "commanded"},
-                                    {"t_s": 2.0, "reason": "fail-safe: coning 12 deg"}],
+               "mode_transitions": [{"t_s": 1.0, "from": "nominal", "to": "spin", "reason": "commanded"},
+                                    {"t_s": 2.0, "from": "spin", "to": "despin",
+                                     "reason": "fail-safe: coning 12 deg"},
+                                    {"t_s": 3.0, "from": "despin", "to": "nominal", "reason": "rate below"},
+                                    {"t_s": 4.0, "from": "nominal", "to": "safe",
+                                     "reason": "attitude determination diverged"}],
                "v": np.float64(2.0)}
     flat = flatten_summary(summary)
     assert flat["release.t_s"] == 10.0 and flat["release.n"] == 3 and flat["v"] == 2.0
     assert json.loads(flat["mode_transitions_json"])[1]["reason"].startswith("fail-safe")
-    assert flat["n_fail_safes"] == 1 and flat["b"] is None and not math.isnan(flat["a"])
+    # The coning trip and the divergence are fail-safes; the commanded spin and the hand-over not.
+    assert flat["n_fail_safes"] == 2 and flat["b"] is None and not math.isnan(flat["a"])
+
+
+def test_the_results_table_counts_the_fail_safes_again_from_the_transitions():
+    # A run file written when only reasons starting "fail-safe" were counted reads as a new one.
+    transitions = [{"t_s": 4.0, "from": "spin", "to": "safe", "reason": "attitude determination diverged"}]
+    doc = {"index": 0, "seed": 1, "status": "ok", "error": None, "wall_s": 1.0, "command": "c",
+           "summary": {"n_fail_safes": 0, "mode_transitions_json": json.dumps(transitions)}}
+    assert results_table([doc]).column("out.n_fail_safes").to_pylist() == [1]

@@ -10,6 +10,7 @@ import sys
 import pytest
 
 from aosat_mj.batch import flatten_summary, load_sweep, write_results
+from aosat_mj.batch.results import fail_safe_transitions
 from aosat_mj.cli import main
 from aosat_mj.report import envelope, load_batch, report_command
 
@@ -84,8 +85,8 @@ def test_a_safe_point_needs_every_criterion(tmp_path):
 
 def test_fail_safes_are_automatic_transitions_into_despin_or_safe():
     transitions = [COMMANDED[0], WHEEL_TRIP, COMMANDED[2], SENSOR_FAULT]
-    assert envelope.fail_safe_transitions(transitions) == [WHEEL_TRIP, SENSOR_FAULT]
-    assert envelope.fail_safe_transitions(COMMANDED) == []
+    assert fail_safe_transitions(transitions) == [WHEEL_TRIP, SENSOR_FAULT]
+    assert fail_safe_transitions(COMMANDED) == []
 
 
 def test_largest_safe_mass_is_the_contiguous_bound(tmp_path):

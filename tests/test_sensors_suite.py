@@ -174,3 +174,22 @@ def test_params_round_trip_through_the_scenario_loader():
             given = list(value) if isinstance(value, tuple) else value
             assert _coerce(f"x.{f.name}", given, f.default) == value
     assert math.isclose(MagnetometerParams().coil_coupling_t_per_am2[8], 2e-7 / 0.15**3, rel_tol=1e-15)
+
+
+def test_a_third_head_has_its_own_stream_and_shifts_neither_of_the_others():
+    # Head 3 is child 5 of SeedSequence(seed): heads 1 and 2 read the same with it fitted or not.
+    two = run(SensorSuite(scenario(star_tracker=StarTrackerParams(enabled=True),
+                                   star_tracker_2=SecondStarTrackerParams(enabled=True)), 7))
+    three = run(SensorSuite(scenario(star_tracker=StarTrackerParams(enabled=True),
+                                     star_tracker_2=SecondStarTrackerParams(enabled=True),
+                                     star_tracker_3=ThirdStarTrackerParams(enabled=True)), 7))
+    for head in (0, 1):
+        assert ([s.q_bi_wxyz.tolist() for r in two for s in r.star_solutions if s.head == head]
+                == [s.q_bi_wxyz.tolist() for r in three for s in r.star_solutions if s.head == head])
+    third = [s for r in three for s in r.star_solutions if s.head == 2]
+    assert len(third) == 3 and third[0].boresight_body == (-1.0, 0.0, 0.0)
+    alone = StarTracker(ThirdStarTrackerParams(enabled=True),
+                        np.random.default_rng(np.random.SeedSequence(7).spawn(6)[5]), head=2)
+    assert third[0].q_bi_wxyz.tolist() == alone.read(
+        0.0, np.eye(3), np.zeros(3), np.array([0.0, 0.8, -0.6]), False, np.array([0.0, 0.0, 1.0]),
+        1.2).q_bi_wxyz.tolist()

@@ -11,8 +11,10 @@ through this module:
   "failed" | "diverged", "error", "wall_s", "command", "summary", "sha256"}``.
   Vectors are lists. ``sha256`` is the checksum of the rest (``run_checksum``). ``summary`` is the run's summary flattened (``flatten_summary``):
   scalars as they are, a dict one level down as ``release.t_s``, a list as a
-  JSON string (``mode_transitions_json``), plus ``n_fail_safes`` (mode
-  transitions whose reason starts with "fail-safe"); ``{}`` for a failed run.
+  JSON string (``mode_transitions_json``), plus ``n_fail_safes``
+  (``fail_safe_transitions``, counted again from the transitions when the table is
+  built, so that a run file of an earlier definition reads as a new one does); ``{}``
+  for a failed run.
 - ``DIR/results.parquet``: one row per finished run, sorted by index:
   ``index, seed, status, error, wall_s, command``, then ``in.KEY`` (vectors
   split as ``in.initial.omega_body_rpm[0]``), ``grid.KEY`` and
@@ -98,9 +100,19 @@ def flatten_summary(summary: Mapping) -> dict:
                     out[f"{key}.{k}_json"] = json.dumps(v, default=recording.json_default)
         else:
             out[f"{key}_json"] = json.dumps(value, default=recording.json_default)
-    out["n_fail_safes"] = sum(1 for t in summary.get("mode_transitions", ())
-                              if str(t.get("reason", "")).startswith("fail-safe"))
+    out["n_fail_safes"] = len(fail_safe_transitions(summary.get("mode_transitions", ())))
     return out
+
+
+def fail_safe_transitions(transitions) -> list[dict]:
+    """The mode manager's fail-safes among a run's transitions: automatic ones into despin or safe
+    (a wheel trip, a coning limit, a sensor fault, a diverged attitude determination).
+
+    Its other automatic transitions, detumble -> nominal and despin -> nominal, are the
+    normal hand-overs once the rate has stayed low (controllers/mode_manager.py).
+    """
+    return [tr for tr in transitions
+            if tr.get("reason") != "commanded" and tr.get("to") in ("despin", "safe")]
 
 
 IO_FAULT_PREFIX = "cannot write "  # a failed run's error that is an I/O fault (recording.OutputError)
@@ -218,6 +230,9 @@ def results_table(documents: Iterable[Mapping]):
         row = {k: doc.get(k) for k in BASE_COLUMNS}
         for section, prefix in _SECTIONS:
             row.update(_columns(prefix, doc.get(section) or {}))
+        transitions = (doc.get("summary") or {}).get("mode_transitions_json")
+        if transitions is not None:
+            row["out.n_fail_safes"] = len(fail_safe_transitions(json.loads(transitions)))
         rows.append(row)
     names: dict[str, None] = dict.fromkeys(BASE_COLUMNS)
     for _, prefix in _SECTIONS:  # in order of first appearance, by prefix

@@ -42,6 +42,7 @@ import math
 
 from aosat_mj.constants import RAD_S_PER_RPM as _RPM, STANDARD_GRAVITY_M_S2 as G0_M_S2
 from aosat_mj.metrics import RATE_LIMIT_RAD_S, SETTLE_LIMIT_S, SPIN_TOLERANCE
+from aosat_mj.batch.results import fail_safe_transitions
 from aosat_mj.report.folder import Batch
 
 MASS, RATE, FRICTION = "grid.regolith.mass_kg", "grid.spin.spin_rate_rpm", "grid.regolith.friction"
@@ -68,16 +69,6 @@ def _finite(x) -> float | None:
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
         return None
     return float(x)
-
-
-def fail_safe_transitions(transitions: list[dict]) -> list[dict]:
-    """The mode manager's fail-safes among a run's transitions: automatic ones into despin or safe.
-
-    Its other automatic transitions, detumble -> nominal and despin -> nominal, are the
-    normal hand-overs once the rate has stayed low (controllers/mode_manager.py).
-    """
-    return [tr for tr in transitions
-            if tr.get("reason") != "commanded" and tr.get("to") in ("despin", "safe")]
 
 
 def spin_held_to_despin(transitions: list[dict]) -> bool:
