@@ -62,7 +62,9 @@ def kalman_update(p: np.ndarray, h: np.ndarray, y: np.ndarray, r: np.ndarray) ->
 
     K = P H^T S^-1 with S = H P H^T + R; P+ = P - K S K^T = P - (P H^T) S^-1 (P H^T)^T,
     symmetrised; NIS = y^T S^-1 y. S^-1 by its Cholesky factor, written out (no LAPACK or
-    BLAS call: the same bits on every CPU, as ``controllers.smallmat``'s).
+    BLAS call: the same bits on every CPU, as ``controllers.smallmat``'s). An S that is not
+    positive definite (a reading that is not finite) gives NaN throughout, as the
+    three-dimensional update does, for the filter's health check to call a divergence.
     """
     ph = matmul(p, np.ascontiguousarray(h.T))  # (n, m)
     s = (matmul(h, ph) + r).tolist()
@@ -75,8 +77,9 @@ def kalman_update(p: np.ndarray, h: np.ndarray, y: np.ndarray, r: np.ndarray) ->
             for k in range(j):
                 acc -= low[i][k] * row[k]
             if i == j:
-                if not acc > 0.0:
-                    raise ValueError(f"kalman_update: S is not positive definite (pivot {acc!r})")
+                if not acc > 0.0:  # not finite, or not positive definite: the health check's to flag
+                    n = p.shape[0]
+                    return np.full(n, math.nan), np.full((n, n), math.nan), math.nan
                 row[j] = math.sqrt(acc)
             else:
                 low[i][j] = acc / row[j]
