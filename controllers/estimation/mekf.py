@@ -117,6 +117,18 @@ def head_covariance(boresight_body, sigma_cross_rad: float, sigma_roll_rad: floa
     return sigma_cross_rad ** 2 * (np.eye(3) - zz) + sigma_roll_rad ** 2 * zz
 
 
+def _line_of_sight(q, b_meas, r_ref):
+    """A measured vector's (bx, by, bz, |b|), its predicted unit direction h = A_hat r / |r| in body
+    axes, and the tangent basis e1, e2 across it (``_tangent_rows``)."""
+    bx, by, bz = b_meas
+    nb = math.sqrt(bx * bx + by * by + bz * bz)
+    rx, ry, rz = r_ref
+    nr = math.sqrt(rx * rx + ry * ry + rz * rz)
+    h = rotate_inverse(q, (rx / nr, ry / nr, rz / nr))
+    e1, e2 = _tangent_rows(h)
+    return bx, by, bz, nb, h, e1, e2
+
+
 def _tangent_rows(h):
     """Rows -e2, e1 of H for a unit predicted vector h, (e1, e2, h) right-handed."""
     hx, hy, hz = h
@@ -312,12 +324,7 @@ class MultiplicativeEKF:
         dof = 0
         q = self.q_bi
         for b_meas, r_ref, sigma in vectors:
-            bx, by, bz = b_meas
-            nb = math.sqrt(bx * bx + by * by + bz * bz)
-            rx, ry, rz = r_ref
-            nr = math.sqrt(rx * rx + ry * ry + rz * rz)
-            h = rotate_inverse(q, (rx / nr, ry / nr, rz / nr))
-            e1, e2 = _tangent_rows(h)
+            bx, by, bz, nb, h, e1, e2 = _line_of_sight(q, b_meas, r_ref)
             y1 = (e1[0] * bx + e1[1] * by + e1[2] * bz) / nb
             y2 = (e2[0] * bx + e2[1] * by + e2[2] * bz) / nb
             wt = 1.0 / (sigma * sigma)
@@ -372,12 +379,7 @@ class MultiplicativeEKF:
         q = self.q_bi
         ex, ey, ez = self.direction_error
         for b_meas, r_ref, sigma, *flag in vectors:
-            bx, by, bz = b_meas
-            nb = math.sqrt(bx * bx + by * by + bz * bz)
-            rx, ry, rz = r_ref
-            nr = math.sqrt(rx * rx + ry * ry + rz * rz)
-            h = rotate_inverse(q, (rx / nr, ry / nr, rz / nr))
-            e1, e2 = _tangent_rows(h)
+            bx, by, bz, nb, _, e1, e2 = _line_of_sight(q, b_meas, r_ref)
             correlated = bool(flag and flag[0])
             ux, uy, uz = (bx / nb - ex, by / nb - ey, bz / nb - ez) if correlated else (bx / nb, by / nb, bz / nb)
             ys += [e1[0] * ux + e1[1] * uy + e1[2] * uz, e2[0] * ux + e2[1] * uy + e2[2] * uz]
