@@ -121,6 +121,13 @@ FIELD_MODELS = ("igrf14", "dipole")  # geomagnetic.model
 SUN_SENSOR_KINDS = ("fine", "fine_faces", "coarse", "ideal_full_sky")  # sun_sensor.kind
 # The scenario sections of the star tracker's heads, in the order their streams are spawned.
 STAR_TRACKER_SECTIONS = ("star_tracker", "star_tracker_2", "star_tracker_3")
+
+
+def star_tracker_heads(scenario) -> tuple:
+    """A scenario's star-tracker head sections, fitted or not, in ``STAR_TRACKER_SECTIONS`` order."""
+    return tuple(getattr(scenario, section) for section in STAR_TRACKER_SECTIONS)
+
+
 COIL_INTERFERENCE = ("compensate", "duty_cycle", "none")  # flight.coil_interference
 CONTROLLER_TYPES = ("acs", "off", "constant", "python")  # controller.type
 INTEGRATORS = ("RK4", "implicitfast", "Euler", "implicit")  # physics.integrator, contacts.integrator
@@ -227,7 +234,7 @@ def check_run_size(scenario) -> None:
     # The flight software's clocks tick on control steps: a period between two would fly as another.
     if scenario.estimator.type == "mekf":
         grid_steps("estimator.period_s", scenario.estimator.period_s, period, "physics.control_period_s")
-    for head in (getattr(scenario, section) for section in STAR_TRACKER_SECTIONS):
+    for head in star_tracker_heads(scenario):
         if head.enabled:
             grid_steps(f"{head.SECTION}.update_period_s", head.update_period_s, period, "physics.control_period_s")
     w_max = scenario.reaction_wheel.max_speed_rpm

@@ -8,7 +8,7 @@ import numpy as np
 
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.limits import STAR_TRACKER_SECTIONS
+from aosat_mj.limits import star_tracker_heads
 from aosat_mj.metrics import knowledge_metrics, requirement_metrics, spin_quality_metrics
 from controllers.smallmat import norm3
 
@@ -90,8 +90,7 @@ def run_summary(scenario: Scenario, records: dict[str, np.ndarray], log: FlightL
         "ended_by": log.ended_by,
     }
     if n:
-        heads = (getattr(sc, section) for section in STAR_TRACKER_SECTIONS)
-        periods = [head.update_period_s for head in heads if head.enabled]
+        periods = [head.update_period_s for head in star_tracker_heads(sc) if head.enabled]
         summary.update(knowledge_metrics(records, MODES, min(periods) if periods else None))
         summary.update(requirement_metrics(records, MODES, orbit_period_s, sc.spin.spin_rate_rpm))
         summary.update(spin_quality_metrics(records, MODES, summary["spin_settle_time_s"]))

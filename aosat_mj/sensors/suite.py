@@ -6,7 +6,7 @@ import numpy as np
 
 from aosat_mj.sensors.gyro import Gyro
 from aosat_mj.sensors.magnetometer import Magnetometer
-from aosat_mj.limits import STAR_TRACKER_SECTIONS
+from aosat_mj.limits import STAR_TRACKER_SECTIONS, star_tracker_heads
 from aosat_mj.sensors.star_tracker import StarTracker
 from aosat_mj.sensors.sun_sensor import SunSensor
 from controllers.base import SensorReadings
@@ -28,9 +28,8 @@ class SensorSuite:
         self.gyro = Gyro(scenario.gyro, np.random.default_rng(seeds[0]))
         self.magnetometer = Magnetometer(scenario.magnetometer, np.random.default_rng(seeds[1]))
         self.sun_sensor = SunSensor(scenario.sun_sensor, np.random.default_rng(seeds[2]))
-        heads = [getattr(scenario, section) for section in STAR_TRACKER_SECTIONS]
         self.star_trackers = tuple(StarTracker(p, np.random.default_rng(seeds[3 + i]), head=i)
-                                   for i, p in enumerate(heads) if p.enabled)
+                                   for i, p in enumerate(star_tracker_heads(scenario)) if p.enabled)
 
     def read(self, *, t_s: float, omega_body_rad_s, b_body_t, sun_body, eclipse: bool,
              wheel_speed_rad_s: float, dt_s: float, rot_bi, nadir_body,

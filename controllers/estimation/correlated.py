@@ -83,23 +83,21 @@ def kalman_update(p: np.ndarray, h: np.ndarray, y: np.ndarray, r: np.ndarray) ->
                 row[j] = math.sqrt(acc)
             else:
                 low[i][j] = acc / row[j]
-    kt = np.array(ph.T)  # (m, n), solved in place into S^-1 (P H^T)^T = K^T
-    z = [float(v) for v in y]  # solved in place into S^-1 y
-    for i in range(m):  # L w = b
+    y = np.array(y, dtype=float)
+    # [(P H^T)^T | y] (m, n + 1), solved in place into [K^T | S^-1 y] by L w = b, then L^T x = w.
+    b = np.column_stack((ph.T, y))
+    for i in range(m):
         for k in range(i):
-            kt[i] -= low[i][k] * kt[k]
-            z[i] -= low[i][k] * z[k]
-        kt[i] /= low[i][i]
-        z[i] /= low[i][i]
-    for i in reversed(range(m)):  # L^T x = w
+            b[i] -= low[i][k] * b[k]
+        b[i] /= low[i][i]
+    for i in reversed(range(m)):
         for k in range(i + 1, m):
-            kt[i] -= low[k][i] * kt[k]
-            z[i] -= low[k][i] * z[k]
-        kt[i] /= low[i][i]
-        z[i] /= low[i][i]
-    dx = weighted_sum(np.array(y, dtype=float), kt)
+            b[i] -= low[k][i] * b[k]
+        b[i] /= low[i][i]
+    kt, z = b[:, :-1], b[:, -1].tolist()
+    dx = weighted_sum(y, kt)
     out = p - matmul(ph, kt)
     nis = 0.0
-    for a, b in zip(y, z):
-        nis += float(a) * b
+    for a, c in zip(y.tolist(), z):
+        nis += a * c
     return dx, 0.5 * (out + out.T), nis

@@ -175,19 +175,19 @@ class AttitudeDetermination:
         carried = p.gyro_scale_factor_sigma > 0.0 or p.gyro_misalignment_sigma_rad > 0.0
         n = 15 if carried else 6
         sigma_c = p.magnetometer_correlated_sigma_rad
-        cov = np.zeros((n + 3, n + 3) if sigma_c > 0.0 else (n, n))
+        cov = np.zeros((n + 3, n + 3) if self._field_correlated else (n, n))
         cov[:3, :3] = attitude_cov + p.initial_attitude_sigma_rad ** 2 * np.eye(3)
         cov[3:6, 3:6] = p.initial_bias_sigma_rad_s ** 2 * np.eye(3)
         if carried:
             cov[6:15, 6:15] = np.diag(sensitivity_prior(p.gyro_scale_factor_sigma, p.gyro_misalignment_sigma_rad))
-        if sigma_c > 0.0:
+        if self._field_correlated:
             cov[n:, n:] = sigma_c ** 2 * np.eye(3)
         self.filter = MultiplicativeEKF(q_bi_wxyz, (0.0, 0.0, 0.0), cov, p.gyro_noise_density_rad_s_rthz,
                                         p.gyro_rate_random_walk_rad_s2_rthz, p.gyro_scale_sigma,
                                         sensitivity=(0.0,) * 9 if carried else None,
                                         correlated_error=(sigma_c, p.magnetometer_correlation_time_s,
                                                           p.magnetometer_correlation_turn_rad)
-                                        if sigma_c > 0.0 else None)
+                                        if self._field_correlated else None)
         self._count = 0
         self._assess()
 
