@@ -62,7 +62,8 @@ _STIM210 = {
     "estimator": {"gyro_noise_density_rad_s_rthz": _STIM_ARW_RAD_S_RTHZ,
                   "gyro_rate_random_walk_rad_s2_rthz": _STIM_RRW_RAD_S2_RTHZ,
                   "initial_bias_sigma_rad_s": _STIM_BIAS_RAD_S,
-                  "gyro_scale_sigma": math.hypot(_STIM_SCALE_SIGMA, _STIM_MISALIGNMENT_SIGMA_RAD)},
+                  "gyro_scale_sigma": math.hypot(_STIM_SCALE_SIGMA, _STIM_MISALIGNMENT_SIGMA_RAD),
+                  "rate_scale_sigma": math.hypot(_STIM_SCALE_SIGMA, _STIM_MISALIGNMENT_SIGMA_RAD)},
 }
 # The gyro's sensitivity (scale factors and misalignments) carried in the filter, from the
 # ADIS16460's limits read as 3 sigma: in a steady spin K omega is a constant rate error as

@@ -189,4 +189,5 @@ def build_navigator(scenario: Scenario) -> Navigator:
     g, h = igrf14_coefficients(float(decimal_year_from_jd(jd0)), scenario.flight.field_degree)
     period = scenario.physics.control_period_s
     return OnboardNavigator(OnboardEphemeris(jd0, r0, v0, g, h, period),
-                            AttitudeDetermination(scenario.estimator, period))
+                            AttitudeDetermination(scenario.estimator, period,
+                                                  coil_compensated=scenario.flight.coil_interference == "compensate"))

@@ -44,6 +44,9 @@ class SensorReadings(NamedTuple):
     # Star-tracker solutions this step, one per head that gave one: each has .head (int),
     # .q_bi_wxyz (B relative to ECI, (4,)) and .boresight_body (unit, B). Empty: none.
     star_solutions: tuple = ()
+    # [T] the coils' field the flight software subtracted from b_body_t (its calibration C_cal
+    # times the dipole held), B; None: nothing subtracted. Set by the flight software.
+    coil_field_body_t: np.ndarray | None = None
 
 
 class Navigation(NamedTuple):

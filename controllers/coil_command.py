@@ -184,6 +184,12 @@ class CoilDriver:
             return b_meas_body_t
         return self.compensation.clean(b_meas_body_t, self.dipole_body_am2)
 
+    def subtracted(self) -> np.ndarray | None:
+        """The field ``clean`` subtracts now, C_cal m [T], body axes; None when it subtracts nothing."""
+        if self.compensation is None or self.dipole_body_am2 is ZERO3:
+            return None
+        return np.array(self.compensation.field(self.dipole_body_am2))
+
     def fresh(self, k: int) -> bool:
         """Whether the reading at control step k is free of the coils' field (as far as the software knows)."""
         return self.duty_cycle is None or self.duty_cycle.is_clean(k)

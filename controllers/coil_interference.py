@@ -64,10 +64,15 @@ class CoilFieldCompensation:
         x, y, z = xyz(b_meas_body_t)
         if dipole_body_am2 is None:
             return np.array((x, y, z))
+        cx, cy, cz = self.field(dipole_body_am2)
+        return np.array((x - cx, y - cy, z - cz))
+
+    def field(self, dipole_body_am2) -> tuple[float, float, float]:
+        """C_cal m [T], body axes: the coils' field as calibrated, for a dipole m (3,) [A m^2]."""
         mx, my, mz = xyz(dipole_body_am2)
         c = self._c
-        return np.array((x - (c[0] * mx + c[1] * my + c[2] * mz), y - (c[3] * mx + c[4] * my + c[5] * mz),
-                         z - (c[6] * mx + c[7] * my + c[8] * mz)))
+        return (c[0] * mx + c[1] * my + c[2] * mz, c[3] * mx + c[4] * my + c[5] * mz,
+                c[6] * mx + c[7] * my + c[8] * mz)
 
 
 class CoilDutyCycle:

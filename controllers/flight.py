@@ -124,7 +124,7 @@ class FlightSoftware:
         self._step += 1
         b = coils.clean(readings.b_body_t)
         if b is not readings.b_body_t:
-            readings = readings._replace(b_body_t=b)
+            readings = readings._replace(b_body_t=b, coil_field_body_t=coils.subtracted())
         nav = self.navigation = self.navigator.update(readings, coils.fresh(k))
         mode = self.manager.update(nav)
         if mode == "detumble" and nav.status == AD_DIVERGED:

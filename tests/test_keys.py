@@ -161,6 +161,7 @@ TIME_KEYS = {
     "scenario.duration_s": "grid",
     "estimator.period_s": "grid",
     "estimator.magnetometer_correlation_time_s": "formula",  # a Gauss-Markov model's time constant
+    "estimator.coil_calibration_time_s": "formula",  # a Gauss-Markov model's time constant
     "star_tracker.update_period_s": "grid",
     "star_tracker_2.update_period_s": "grid",
     "star_tracker_3.update_period_s": "grid",

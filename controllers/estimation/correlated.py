@@ -41,18 +41,18 @@ from controllers.smallmat import matmul, weighted_sum
 
 
 def gauss_markov_decay(p: np.ndarray, estimate, first: int, sigma: float, lag: float) -> tuple:
-    """Propagate the three error states at ``first`` of covariance ``p`` (n, n, in place) by ``lag``
-    correlation lengths (T / tau for a time T), phi = exp(-lag).
+    """Propagate the error states at ``first`` of covariance ``p`` (n, n, in place), as many as
+    ``estimate`` has, by ``lag`` correlation lengths (T / tau for a time T), phi = exp(-lag).
 
-    Returns the decayed estimate (3 floats). The states are measurement errors: nothing else
+    Returns the decayed estimate (a tuple of floats). The states are measurement errors: nothing else
     in the transition couples to them, so their rows and columns scale by phi alone.
     """
     phi = math.exp(-lag)
-    s = slice(first, first + 3)
+    s = slice(first, first + len(estimate))
     p[s, :] *= phi
     p[:, s] *= phi
     q = sigma * sigma * (1.0 - phi * phi)
-    for i in range(first, first + 3):
+    for i in range(first, first + len(estimate)):
         p[i, i] += q
     return tuple(phi * v for v in estimate)
 

@@ -39,7 +39,8 @@ import numpy as np
 
 from controllers.base import AD_COARSE, AD_DIVERGED, AD_FINE, AD_NONE, Navigation, SensorReadings
 from controllers.checks import check_positive
-from controllers.estimation.mekf import MultiplicativeEKF, head_covariance, sensitivity_prior
+from controllers.estimation.measurements import head_covariance
+from controllers.estimation.mekf import MultiplicativeEKF, sensitivity_prior
 from controllers.estimation.params import EstimatorParams
 from controllers.estimation.wahba import quest, quest_covariance
 
@@ -62,15 +63,20 @@ class AttitudeDetermination:
     control_period_s : float
         [s] the period of ``update`` calls; the filter updates every
         ``round(period_s / control_period_s)`` calls (at least every call).
+    coil_compensated : bool
+        The flight software subtracts the coils' field from the magnetometer (and says so in
+        ``SensorReadings.coil_field_body_t``): the filter carries that calibration's error
+        when ``params.coil_calibration_sigma`` > 0.
     """
 
-    def __init__(self, params: EstimatorParams, control_period_s: float):
+    def __init__(self, params: EstimatorParams, control_period_s: float, coil_compensated: bool = False):
         check_positive("control", "period_s", control_period_s, "a control period > 0 s")
         self.params = params
         self.control_period_s = float(control_period_s)
         self._steps_per_update = max(1, round(params.period_s / control_period_s))
         self._sin_min_angle = math.sin(math.radians(params.min_vector_angle_deg))
         self._field_correlated = params.magnetometer_correlated_sigma_rad > 0.0
+        self._coil_state = coil_compensated and params.coil_calibration_sigma > 0.0
         self._none_sigma3 = _frozen((math.pi,) * 3)
         self._none_bias_sigma3 = _frozen((3.0 * params.initial_bias_sigma_rad_s,) * 3)
         self.reset()
@@ -175,19 +181,25 @@ class AttitudeDetermination:
         carried = p.gyro_scale_factor_sigma > 0.0 or p.gyro_misalignment_sigma_rad > 0.0
         n = 15 if carried else 6
         sigma_c = p.magnetometer_correlated_sigma_rad
-        cov = np.zeros((n + 3, n + 3) if self._field_correlated else (n, n))
+        extra = 3 * self._field_correlated + self._coil_state
+        cov = np.zeros((n + extra, n + extra))
         cov[:3, :3] = attitude_cov + p.initial_attitude_sigma_rad ** 2 * np.eye(3)
         cov[3:6, 3:6] = p.initial_bias_sigma_rad_s ** 2 * np.eye(3)
         if carried:
             cov[6:15, 6:15] = np.diag(sensitivity_prior(p.gyro_scale_factor_sigma, p.gyro_misalignment_sigma_rad))
         if self._field_correlated:
-            cov[n:, n:] = sigma_c ** 2 * np.eye(3)
+            cov[n:n + 3, n:n + 3] = sigma_c ** 2 * np.eye(3)
+        if self._coil_state:
+            cov[-1, -1] = p.coil_calibration_sigma ** 2
         self.filter = MultiplicativeEKF(q_bi_wxyz, (0.0, 0.0, 0.0), cov, p.gyro_noise_density_rad_s_rthz,
                                         p.gyro_rate_random_walk_rad_s2_rthz, p.gyro_scale_sigma,
                                         sensitivity=(0.0,) * 9 if carried else None,
                                         correlated_error=(sigma_c, p.magnetometer_correlation_time_s,
                                                           p.magnetometer_correlation_turn_rad)
-                                        if self._field_correlated else None)
+                                        if self._field_correlated else None,
+                                        coil_calibration=(p.coil_calibration_sigma, p.coil_calibration_time_s)
+                                        if self._coil_state else None,
+                                        rate_scale_sigma=p.rate_scale_sigma)
         self._count = 0
         self._assess()
 
@@ -217,8 +229,9 @@ class AttitudeDetermination:
             mag_b = readings.b_body_t.tolist()
             mag_r = b_ref_eci_t.tolist()
             if all(map(math.isfinite, mag_b + mag_r)) and any(mag_b) and any(mag_r):
-                vectors.append((mag_b, mag_r, p.magnetometer_sigma_rad, True) if self._field_correlated
-                               else (mag_b, mag_r, p.magnetometer_sigma_rad))
+                coil = readings.coil_field_body_t
+                vectors.append((mag_b, mag_r, p.magnetometer_sigma_rad, self._field_correlated,
+                                None if coil is None else coil.tolist()))
         attitudes = [(s.q_bi_wxyz.tolist(), s.boresight_body, p.star_tracker_sigma_rad,
                       p.star_tracker_roll_sigma_rad) for s in readings.star_solutions]
         nis, dof = f.update(vectors, attitudes)
@@ -253,6 +266,7 @@ class AttitudeDetermination:
                 f.q_bi, f.bias = _IDENTITY, (0.0, 0.0, 0.0)
                 f.sensitivity = None if f.sensitivity is None else (0.0,) * 9
                 f.direction_error = (0.0, 0.0, 0.0)
+                f.coil_calibration = 0.0
                 self._att_sigma3 = self._none_sigma3
                 self._bias_sigma3 = self._none_bias_sigma3
                 self._bias = _frozen((0.0, 0.0, 0.0))

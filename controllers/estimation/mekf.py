@@ -65,7 +65,11 @@ only while the body turns about axis j: in the spin, the spin axis's column (its
 factor and how much of the spin the other two axes read); at the orbit rate, hardly any.
 Optionally, three more states after those: a time-correlated error of the measured
 directions flagged as correlated (the field's), a first-order Gauss-Markov process in body
-axes (``correlated.py``); their updates then take the textbook form in m dimensions.
+axes (``correlated.py``); and one more, last: the relative error delta of the coils' field that
+the flight software subtracts from the magnetometer (its ground calibration, and the coils'
+gain where they saturate), Gauss-Markov too, with b = b_true + delta c for the field c it
+subtracted. Their updates then take
+the textbook form in m dimensions.
 Each update returns its normalised innovation squared y^T S^-1 y, S = H P H^T + R,
 chi-square with 2 (vector) or 3 (quaternion) degrees of freedom when consistent.
 """
@@ -78,8 +82,9 @@ import numpy as np
 
 from controllers.smallmat import matmul
 from controllers.estimation.correlated import gauss_markov_decay, kalman_update
+from controllers.estimation.measurements import line_of_sight, measurement_model
 from controllers.estimation.quaternion import (qconj, qmul, qnormalize, quat_from_rotvec,
-                                               rotate_inverse, rotvec_from_quat)
+                                               rotvec_from_quat)
 
 
 def transition_bias_block(omega_rad_s, period_s: float) -> list[list[float]]:
@@ -110,45 +115,10 @@ def sensitivity_prior(scale_sigma: float, misalignment_sigma_rad: float) -> list
     return [(scale_sigma if i % 4 == 0 else misalignment_sigma_rad) ** 2 for i in range(9)]
 
 
-def head_covariance(boresight_body, sigma_cross_rad: float, sigma_roll_rad: float) -> np.ndarray:
-    """A star-tracker head's attitude covariance (3, 3) in body axes [rad^2]:
-    R = s_c^2 (I - z z^T) + s_r^2 z z^T for a unit boresight z."""
-    zz = np.outer(boresight_body, boresight_body)
-    return sigma_cross_rad ** 2 * (np.eye(3) - zz) + sigma_roll_rad ** 2 * zz
-
-
-def _line_of_sight(q, b_meas, r_ref):
-    """A measured vector's (bx, by, bz, |b|), its predicted unit direction h = A_hat r / |r| in body
-    axes, and the tangent basis e1, e2 across it (``_tangent_rows``)."""
-    bx, by, bz = b_meas
-    nb = math.sqrt(bx * bx + by * by + bz * bz)
-    rx, ry, rz = r_ref
-    nr = math.sqrt(rx * rx + ry * ry + rz * rz)
-    h = rotate_inverse(q, (rx / nr, ry / nr, rz / nr))
-    e1, e2 = _tangent_rows(h)
-    return bx, by, bz, nb, h, e1, e2
-
-
-def _tangent_rows(h):
-    """Rows -e2, e1 of H for a unit predicted vector h, (e1, e2, h) right-handed."""
-    hx, hy, hz = h
-    ax, ay, az = abs(hx), abs(hy), abs(hz)
-    # e1 = h x a / |h x a|, a the body axis least aligned with h
-    if ax <= ay and ax <= az:
-        e1 = (0.0, hz, -hy)
-    elif ay <= az:
-        e1 = (-hz, 0.0, hx)
-    else:
-        e1 = (hy, -hx, 0.0)
-    n1 = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
-    e1 = (e1[0] / n1, e1[1] / n1, e1[2] / n1)
-    e2 = (hy * e1[2] - hz * e1[1], hz * e1[0] - hx * e1[2], hx * e1[1] - hy * e1[0])
-    return e1, e2
-
-
 class MultiplicativeEKF:
     """Six- or fifteen-state MEKF (attitude error, gyro bias, and the gyro's sensitivity error
-    when ``sensitivity`` is given); equations in the module docstring.
+    when ``sensitivity`` is given), with the measurement errors' states when asked for;
+    equations in the module docstring.
 
     Parameters
     ----------
@@ -172,23 +142,35 @@ class MultiplicativeEKF:
         (0: by time alone) of the correlated error of the directions ``update`` is told
         are correlated, carried as three more states (last, starting at 0); None: not
         carried. ``covariance`` then has these three too.
+    rate_scale_sigma : float or None
+        s as it enters the rate's 3-sigma (``rate_sigma3``); None: ``gyro_scale_sigma``.
+    coil_calibration : (sigma, tau_s) or None
+        Carry the coils' calibration error delta [-] as one more state (last, starting at 0),
+        seen in the directions ``update`` is given a coil field for: a first-order Gauss-Markov
+        process of steady-state 1 sigma ``sigma`` and correlation time ``tau_s`` [s];
+        ``covariance`` then has it too. None: not carried.
     """
 
     def __init__(self, q_bi_wxyz, bias_rad_s, covariance, gyro_noise_density_rad_s_rthz: float,
                  gyro_rate_random_walk_rad_s2_rthz: float, gyro_scale_sigma: float = 0.0,
-                 sensitivity=None, correlated_error=None):
+                 sensitivity=None, correlated_error=None, coil_calibration=None, rate_scale_sigma=None):
         self.q_bi = qnormalize(tuple(float(v) for v in q_bi_wxyz))
         self.bias = tuple(float(v) for v in bias_rad_s)
         self.sensitivity = None if sensitivity is None else tuple(float(v) for v in sensitivity)
-        n = 6 if self.sensitivity is None else 15
+        n = self._n_gyro = 6 if self.sensitivity is None else 15
         # Where the correlated error's states begin, its sigma and tau; None: not carried.
         self._ce = None if correlated_error is None else (n, *map(float, (tuple(correlated_error) + (0.0,))[:3]))
         self.direction_error = (0.0, 0.0, 0.0)  # [rad] the correlated error's estimate, body axes
         n += 0 if correlated_error is None else 3
+        # delta's index, sigma and tau; None: not carried
+        self._coil = None if coil_calibration is None else (n, *map(float, coil_calibration))
+        self.coil_calibration = 0.0  # [-] delta's estimate
+        n += 0 if coil_calibration is None else 1
         self.P = np.array(covariance, dtype=float).reshape(n, n).copy()
         self._sv2 = float(gyro_noise_density_rad_s_rthz) ** 2
         self._su2 = float(gyro_rate_random_walk_rad_s2_rthz) ** 2
         self._scale = float(gyro_scale_sigma)
+        self._rate_scale = self._scale if rate_scale_sigma is None else float(rate_scale_sigma)
         self._rate_hint = (0.0, 0.0, 0.0)  # [rad/s] the last rate estimate (for W between steps)
         self._start_interval()
 
@@ -259,11 +241,11 @@ class MultiplicativeEKF:
         # Phi11 = R(dq)^T, Phi13 = Phi12 W(omega_mean).
         if self.sensitivity is not None:
             phi12 = [row + [row[i] * w for i in range(3) for w in mean_rate] for row in phi12]
-        pad = [] if self._ce is None else [0.0, 0.0, 0.0]  # the measurement errors do not feed dtheta
+        p = self.P
+        pad = [0.0] * (p.shape[0] - self._n_gyro)  # the measurement errors do not feed dtheta
         a = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)] + phi12[0] + pad,
                       [2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)] + phi12[1] + pad,
                       [2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)] + phi12[2] + pad])
-        p = self.P
         ap = matmul(a, p)
         rate2 = mean_rate[0] ** 2 + mean_rate[1] ** 2 + mean_rate[2] ** 2
         q11 = self._sv2 * t + self._su2 * t ** 3 / 3.0 + self._scale ** 2 * rate2 * t * t
@@ -280,6 +262,9 @@ class MultiplicativeEKF:
             # Decorrelated by time and by the body's turn (the error's inertial part turns in body axes).
             lag = t / tau + (math.sqrt(rate2) * t / turn if turn > 0.0 else 0.0)
             self.direction_error = gauss_markov_decay(p, self.direction_error, first, sigma, lag)
+        if self._coil is not None:
+            at, sigma, tau = self._coil
+            self.coil_calibration = gauss_markov_decay(p, (self.coil_calibration,), at, sigma, t / tau)[0]
         self._start_interval()
 
     def update(self, vectors=(), attitudes=()) -> tuple[float, int]:
@@ -300,11 +285,13 @@ class MultiplicativeEKF:
 
         Parameters
         ----------
-        vectors : sequence of (b_meas_body, r_ref_eci, sigma_rad) or (..., correlated)
+        vectors : sequence of (b_meas_body, r_ref_eci, sigma_rad), (..., correlated) or (..., correlated, coil)
             Unit vectors measured in body axes (3 floats), their references (ECI) and
             their white errors about each axis across the line of sight [rad]; with
             ``correlated`` true, a filter that carries the correlated error takes it as
-            this vector's too (``_update_correlated``).
+            this vector's too (``_update_correlated``); ``coil`` (3 floats, the units of
+            b_meas, body axes, or None): the coils' field subtracted from b_meas, whose
+            calibration error a filter that carries it takes into this vector's.
         attitudes : sequence of (q_meas_bi_wxyz, boresight_body, sigma_cross_rad, sigma_roll_rad)
             Measured attitudes (star-tracker heads): q_BI (4 floats), the head's
             unit boresight in B, and its errors across and about it [rad]. With
@@ -316,15 +303,15 @@ class MultiplicativeEKF:
             The normalised innovation squared of the update and its degrees of
             freedom (2 per vector, 3 per attitude); (0.0, 0) when given nothing.
         """
-        if self._ce is not None:
+        if self.P.shape[0] > self._n_gyro:
             return self._update_correlated(vectors, attitudes) if (vectors or attitudes) else (0.0, 0)
         j = [0.0] * 9
         g = [0.0, 0.0, 0.0]
         yry = 0.0
         dof = 0
         q = self.q_bi
-        for b_meas, r_ref, sigma in vectors:
-            bx, by, bz, nb, h, e1, e2 = _line_of_sight(q, b_meas, r_ref)
+        for b_meas, r_ref, sigma, *_ in vectors:
+            bx, by, bz, nb, h, e1, e2 = line_of_sight(q, b_meas, r_ref)
             y1 = (e1[0] * bx + e1[1] * by + e1[2] * bz) / nb
             y2 = (e2[0] * bx + e2[1] * by + e2[2] * bz) / nb
             wt = 1.0 / (sigma * sigma)
@@ -372,37 +359,13 @@ class MultiplicativeEKF:
         return nis, dof
 
     def _update_correlated(self, vectors, attitudes) -> tuple[float, int]:
-        """``update`` in m dimensions, the correlated error's states in H (``correlated.py``)."""
-        first = self._ce[0]
-        n = self.P.shape[0]
-        rows, ys, blocks = [], [], []
-        q = self.q_bi
-        ex, ey, ez = self.direction_error
-        for b_meas, r_ref, sigma, *flag in vectors:
-            bx, by, bz, nb, _, e1, e2 = _line_of_sight(q, b_meas, r_ref)
-            correlated = bool(flag and flag[0])
-            ux, uy, uz = (bx / nb - ex, by / nb - ey, bz / nb - ez) if correlated else (bx / nb, by / nb, bz / nb)
-            ys += [e1[0] * ux + e1[1] * uy + e1[2] * uz, e2[0] * ux + e2[1] * uy + e2[2] * uz]
-            r1, r2 = np.zeros(n), np.zeros(n)
-            r1[:3], r2[:3] = (-e2[0], -e2[1], -e2[2]), e1
-            if correlated:
-                r1[first:first + 3], r2[first:first + 3] = e1, e2
-            rows += [r1, r2]
-            blocks.append(sigma * sigma * np.eye(2))
-        for q_meas, z, sigma_cross, sigma_roll in attitudes:
-            ys += list(rotvec_from_quat(qmul(qconj(q), tuple(q_meas))))
-            rows += [np.eye(1, n, i)[0] for i in range(3)]
-            blocks.append(head_covariance(z, sigma_cross, sigma_roll))
-        m = len(ys)
-        r = np.zeros((m, m))
-        at = 0
-        for blk in blocks:
-            k = blk.shape[0]
-            r[at:at + k, at:at + k] = blk
-            at += k
-        dx, self.P, nis = kalman_update(self.P, np.array(rows), np.array(ys), r)
+        """``update`` in m dimensions, the measurement errors' states in H (``measurements.py``)."""
+        h, y, r = measurement_model(self.q_bi, vectors, attitudes, self.P.shape[0],
+                                    None if self._ce is None else self._ce[0], self.direction_error,
+                                    None if self._coil is None else self._coil[0], self.coil_calibration)
+        dx, self.P, nis = kalman_update(self.P, h, y, r)
         self._reset(dx.tolist())
-        return nis, m
+        return nis, len(y)
 
     def _reset(self, dx) -> None:
         """Fold the error-state estimate dx (n floats) into the state; the error state is zero again."""
@@ -414,6 +377,8 @@ class MultiplicativeEKF:
         if self._ce is not None:
             first = self._ce[0]
             self.direction_error = tuple(e + d for e, d in zip(self.direction_error, dx[first:first + 3]))
+        if self._coil is not None:
+            self.coil_calibration += dx[self._coil[0]]
         # Re-anchor so that the next Phi11 sees the propagation alone, not the reset.
         self._q_start = qmul(self.q_bi, qconj(turned))
         self._p11 = self.P[:3, :3].tolist()
@@ -474,9 +439,10 @@ class MultiplicativeEKF:
         """3-sigma [rad/s] per body axis of the rate estimate omega_hat (3 floats) of one gyro
         sample of ``sample_period_s`` [s]: its error -(dbeta + W(omega_hat) dk + eta_v) has the
         covariance of the bias (and the sensitivity) plus the white noise sigma_v^2 / T, plus
-        (s |omega_hat|)^2 for the scale-factor and misalignment error the state does not carry."""
+        (s_r |omega_hat|)^2 for the scale-factor and misalignment error the state does not carry
+        (``rate_scale_sigma``)."""
         wx, wy, wz = omega_hat_rad_s
-        white = self._sv2 / sample_period_s + self._scale ** 2 * (wx * wx + wy * wy + wz * wz)
+        white = self._sv2 / sample_period_s + self._rate_scale ** 2 * (wx * wx + wy * wy + wz * wz)
         p = self.P
         if self.sensitivity is None:
             var = p.diagonal()[3:6].tolist()

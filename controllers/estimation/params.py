@@ -60,6 +60,11 @@ class EstimatorParams:
     # and rate NEES 2-3.4 (docs/attitude_determination.md); without K, the ADIS16460's
     # +-1 deg and +-1 % read as 3 sigma give sqrt(5.8e-3^2 + 3.3e-3^2) = 6.7e-3.
     gyro_scale_sigma: float = 3.5e-3
+    # [-] the same, as it enters the rate's 3-sigma alone, (s_r |omega|)^2 per axis: over 20
+    # seeds of the spin in `knowledge` 2.2e-3 made the rate's NEES 3.0 where 3.5e-3 made it
+    # 1.6 (the attitude's inflation also covers the references' systematic errors). Without
+    # K carried set it equal to ``gyro_scale_sigma``.
+    rate_scale_sigma: float = 2.2e-3
     # The gyro's sensitivity error K (scale factors and misalignments) carried in the state
     # when either prior is > 0: the 1 sigma the filter starts from, per diagonal element [-]
     # and per off-diagonal one [rad]. The ADIS16460's +-1 % and +-1 deg read as 3 sigma give
@@ -78,6 +83,16 @@ class EstimatorParams:
     magnetometer_correlated_sigma_rad: float = math.radians(2.0)
     magnetometer_correlation_time_s: float = 600.0
     magnetometer_correlation_turn_rad: float = 1.0
+    # The relative error of the coils' field that the flight software subtracts from the
+    # magnetometer, carried as one more state where the software compensates it
+    # (``flight.coil_interference``): a Gauss-Markov process of 1 sigma [-] and correlation
+    # time [s]. The coils' field reaches half the Earth's at the magnetometer, so a 10 % error
+    # turns the field by up to 3 deg while the dipole is held. It is the ground calibration's
+    # error (5 % 1 sigma) and, where the coils saturate below the limit the software assumes,
+    # their gain: a de-tumble's bang-bang dipole on coils of 0.155 A m^2 against the assumed
+    # 0.2 reads as -0.3. Sigma 0: not carried.
+    coil_calibration_sigma: float = 0.15
+    coil_calibration_time_s: float = 600.0
     # [rad] per axis across the line of sight: the coarse Sun sensors' 3 deg
     sun_sensor_sigma_rad: float = math.radians(3.0)
     # [rad] a star-tracker head's error across its boresight and about it (1 sigma): the
@@ -105,12 +120,15 @@ class EstimatorParams:
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "gyro_noise_density_rad_s_rthz": Bound(0.0, _MAX_GYRO_NOISE),
         "gyro_rate_random_walk_rad_s2_rthz": Bound(0.0, _MAX_GYRO_NOISE),
-        "gyro_scale_sigma": Bound(0.0, 0.1), "gyro_scale_factor_sigma": Bound(0.0, 0.1, why="0: not estimated"),
+        "gyro_scale_sigma": Bound(0.0, 0.1), "rate_scale_sigma": Bound(0.0, 0.1),
+        "gyro_scale_factor_sigma": Bound(0.0, 0.1, why="0: not estimated"),
         "gyro_misalignment_sigma_rad": Bound(0.0, 0.1, why="0: not estimated"),
         "initial_attitude_sigma_rad": Bound(0.0, math.pi),
         "magnetometer_correlated_sigma_rad": Bound(0.0, math.pi, why="0: not carried"),
         "magnetometer_correlation_time_s": POSITIVE,
         "magnetometer_correlation_turn_rad": Bound(0.0, None, why="0: time alone"),
+        "coil_calibration_sigma": Bound(0.0, 1.0, why="0: not carried"),
+        "coil_calibration_time_s": POSITIVE,
         "magnetometer_sigma_rad": _SIGMA, "sun_sensor_sigma_rad": _SIGMA, "star_tracker_sigma_rad": _SIGMA,
         "star_tracker_roll_sigma_rad": _SIGMA,
         "fine_sigma3_rad": Bound(_MIN_SIGMA_RAD, math.pi),
