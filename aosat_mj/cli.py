@@ -299,7 +299,7 @@ def _info_text(r: dict) -> str:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from aosat_mj import recording
-    from aosat_mj.config import load_scenario
+    from aosat_mj.loading import load_scenario
     from aosat_mj.run import fly
 
     scenario = load_scenario(args.scenario, args.overrides, duration_s=args.duration, seed=args.seed)
@@ -344,7 +344,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from aosat_mj.config import builtin_scenarios, load_scenario
+    from aosat_mj.loading import builtin_scenarios, load_scenario
 
     for name in builtin_scenarios():
         print(f"{name:18s} {load_scenario(name).scenario.description}")

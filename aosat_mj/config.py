@@ -23,7 +23,9 @@ refused, with the nearest allowed values (0.2 or 0.3), rather than flown as
 recording.decimation`` of them, plus the particle samples): a longer run
 raises ``recording.decimation`` or is split.
 
-Shipped scenarios live in ``aosat_mj/scenarios/NAME.toml``.
+A ``Scenario`` is plain data: what only building the flight software can check (a
+factory, the derived gains) is checked where a scenario is loaded, once
+(``aosat_mj.loading``). Shipped scenarios live in ``aosat_mj/scenarios/NAME.toml``.
 """
 
 from __future__ import annotations
@@ -31,10 +33,8 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import math
-import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -45,9 +45,7 @@ from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.flight_config import ControllerSection, FlightSection
 from aosat_mj.geomagnetic import FieldParams
-from aosat_mj.designs import lay_under
-from aosat_mj.keys import check_fields, check_value
-from aosat_mj.resources import scenarios_dir
+from aosat_mj.keys import check_fields
 from aosat_mj.sensors import (
     GyroParams, MagnetometerParams, SecondStarTrackerParams, StarTrackerParams, SunSensorParams, ThirdStarTrackerParams,
 )
@@ -339,26 +337,12 @@ class Scenario:
             _require(self.regolith.solref_timeconst_s >= 2 * c.timestep_s - 1e-12,
                      "regolith.solref_timeconst_s", self.regolith.solref_timeconst_s,
                      f">= 2 contacts.timestep_s = {2 * c.timestep_s:g} s (MuJoCo would clamp it silently)")
-        if self.controller.type == "python":  # build it once, so that a bad factory fails here
-            from aosat_mj.plugins import build_user_controller
-
-            build_user_controller(self)
-            return
-        if self.controller.type != "acs":
-            return
-        try:
-            ModeManager.check_sequence(self.initial.mode, [(e.t_s, e.value) for e in self.events
-                                                           if e.action == "mode"])
-        except ValueError as exc:
-            raise ConfigError(f"events: {exc}") from None
-        # Build the flight software once, so that what only it checks (the derived gains,
-        # the mode manager's spin target) fails here, as a ConfigError.
-        from aosat_mj.flight_software import build_flight_software
-
-        try:
-            build_flight_software(self)
-        except ValueError as exc:
-            raise ConfigError(" ".join(str(exc).split())) from None
+        if self.controller.type == "acs":
+            try:
+                ModeManager.check_sequence(self.initial.mode, [(e.t_s, e.value) for e in self.events
+                                                               if e.action == "mode"])
+            except ValueError as exc:
+                raise ConfigError(f"events: {exc}") from None
 
     def to_dict(self) -> dict:
         """Plain nested dict (TOML/JSON-able), the inverse of ``scenario_from_dict``."""
@@ -456,92 +440,13 @@ def _event_from_dict(i: int, table: Any) -> Event:
                  _coerce("events.value", table.get("value", ""), ""))
 
 
-def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
-    """Validate a nested dict (a parsed TOML file) into a Scenario.
-
-    The design it names (``scenario.design``, ``aosat_mj.designs``) is laid under it first.
-    """
-    meta = data.get("scenario", {})
-    design = meta.get("design", "paper") if isinstance(meta, Mapping) else "paper"
-    check_value("scenario.design", design)
-    data = lay_under(data, design)
-    sections = {}
-    for name, table in data.items():
-        if name == "events":
-            _require(isinstance(table, list), "events", table, "an array of tables [[events]]")
-            sections["events"] = tuple(sorted((_event_from_dict(i, e) for i, e in enumerate(table)),
-                                              key=lambda e: e.t_s))
-        elif name in _SECTIONS:
-            sections[name] = _section_from_dict(name, _SECTIONS[name].default_factory, table)
-        else:
-            raise ConfigError(f"unknown section [{name}]: allowed sections are "
-                              + ", ".join(sorted([*_SECTIONS, "events"])))
-    return Scenario(**sections)
+# Where the loaders went: ``from aosat_mj.config import load_scenario`` names the new home.
+_MOVED = ("scenario_from_dict", "builtin_scenarios", "load_scenario_dict", "parse_override", "apply_overrides",
+          "load_scenario")
 
 
-def builtin_scenarios() -> list[str]:
-    """Names of the shipped scenarios."""
-    return sorted(p.stem for p in scenarios_dir().glob("*.toml"))
-
-
-def load_scenario_dict(name_or_path: str) -> dict:
-    """Parse a shipped scenario by name, or a TOML file by path, into a dict."""
-    from aosat_mj.tomlfile import find_toml, read_toml
-
-    return read_toml(find_toml(name_or_path, "scenario", scenarios_dir()), "scenario")
-
-
-def parse_override(item: str) -> tuple[str, str, Any]:
-    """``(section, key, value)`` of a ``--set section.key=value``; ``value`` a TOML value, or a bare string."""
-    path, sep, text = item.partition("=")
-    section, dot, key = path.strip().partition(".")
-    if not sep or not dot or not section or not key or "." in key:
-        raise ConfigError(f"--set {item!r} is not allowed: expected section.key=value, "
-                          "e.g. physics.timestep_s=0.005")
-    try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text.strip()  # a bare word: a string such as controller.type=off
-    if section == "events":
-        raise ConfigError(f"--set {item!r} is not allowed: events are set in the scenario file")
-    return section, key, value
-
-
-def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
-    """Apply ``section.key=value`` overrides (``parse_override``)."""
-    data = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
-    for item in overrides:
-        section, key, value = parse_override(item)
-        table = data.setdefault(section, {})
-        if not isinstance(table, dict):
-            raise ConfigError(f"--set {item!r} is not allowed: [{section}] is not a table")
-        table[key] = value
-    return data
-
-
-def load_scenario(name_or_path: str, overrides: Sequence[str] = (), *, duration_s: float | None = None,
-                  seed: int | None = None, base: Mapping | None = None) -> Scenario:
-    """Load, override and validate a scenario: the one entry point of the CLI and the batch runner.
-
-    ``base``: the scenario file's parsed table, when the caller has read it
-    already (a sweep validates each run from the one reading).
-    """
-    data = apply_overrides(load_scenario_dict(name_or_path) if base is None else base, overrides)
-    scenario_table = data.setdefault("scenario", {})
-    _require(isinstance(scenario_table, dict), "scenario", scenario_table, "a table")
-    scenario_table.setdefault("name", Path(name_or_path).stem)
-    flags = {}  # a value given by a flag is named as the user wrote it
-    if duration_s is not None:
-        scenario_table["duration_s"] = duration_s
-        flags["scenario.duration_s"] = "--duration"
-    if seed is not None:
-        scenario_table["seed"] = seed
-        flags["scenario.seed"] = "--seed"
-    try:
-        return scenario_from_dict(data)
-    except ConfigError as exc:
-        text = str(exc)
-        for name, flag in flags.items():
-            if text.startswith(f"{name} = "):
-                raise ConfigError(flag + text[len(name):]) from None
-        raise
+def __getattr__(name: str):
+    if name in _MOVED:
+        raise ImportError(f"aosat_mj.config.{name} has moved: from aosat_mj.loading import {name}"
+                          + (" (or from aosat_mj import load_scenario)" if name == "load_scenario" else ""))
+    raise AttributeError(f"module 'aosat_mj.config' has no attribute {name!r}")

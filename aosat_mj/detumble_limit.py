@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.metrics import RATE_LIMIT_RAD_S
+from aosat_mj.table1 import RATE_LIMIT_RAD_S
 from controllers.smallmat import norm3, sym_eig3
 
 if TYPE_CHECKING:
@@ -110,7 +110,7 @@ def detumble_limit(scenario: Scenario, max_orbits: float = 12.0, *, wheel_parks:
     t = np.arange(0.0, max_orbits * env.orbit.period_s + FIELD_SAMPLE_S, FIELD_SAMPLE_S)
     rows = env.at_times(t)
     b_norm = np.linalg.norm(rows["b_eci_t"], axis=1)
-    rot_bi, omega_body = initial_motion(scenario, rows["rot_oi"][0], rows["omega_oi_eci_rad_s"][0])
+    rot_bi, omega_body = initial_motion(scenario.initial, rows["rot_oi"][0], rows["omega_oi_eci_rad_s"][0])
     wheel = scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM
     h0 = norm3(sim.rigid_ledger.momentum_eci_nms(rot_bi, omega_body, wheel)[0])
     j = sim.rigid_ledger.inertia_body_kgm2

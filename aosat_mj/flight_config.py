@@ -8,13 +8,27 @@ validated once, on load, like every section (``aosat_mj.config``).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 from aosat_mj import constants
+from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.keys import check_fields
-from aosat_mj.plugins import USER_LAW_MODES, check_factory_text
 from controllers.laws import DETUMBLE_LAWS, NOMINAL_LAWS
+
+_NAME = r"[A-Za-z_]\w*"
+#: A user's factory (``aosat_mj.plugins``): "package.module:name" or "some/file.py:name".
+FACTORY_PATTERN = re.compile(rf"^(?:{_NAME}(?:\.{_NAME})*|[^:]+\.py):{_NAME}$")
+ALLOWED = '"package.module:name" or "path/to/file.py:name"'
+#: The modes whose law can be the user's own (``controller.<mode>_law = "python"``).
+USER_LAW_MODES = ("detumble", "nominal", "spin", "despin")
+
+
+def check_factory_text(spec: str, field: str = "controller.factory") -> None:
+    """Raise ConfigError unless ``spec`` has the factory's form (nothing is imported)."""
+    if not FACTORY_PATTERN.match(spec):
+        raise ConfigError(f"{field} = {spec!r} is not allowed: expected {ALLOWED}")
 
 
 

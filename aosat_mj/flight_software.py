@@ -167,7 +167,7 @@ def uploaded_state(scenario: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
     is an orbit (``limits.MAX_UPLOAD_*``).
     """
     jd0 = julian_date_from_iso(scenario.orbit.epoch_utc)
-    r, v = TwoBodyOrbit(orbit_elements(scenario)).state_eci(np.zeros(1))
+    r, v = TwoBodyOrbit(orbit_elements(scenario.orbit)).state_eci(np.zeros(1))
     rng = np.random.default_rng(np.random.SeedSequence(scenario.scenario.seed, spawn_key=(UPLOAD_STREAM,)))
     f = scenario.flight
     return (jd0, r[0] + f.orbit_position_error_m * np.clip(rng.standard_normal(3), -3.0, 3.0),

@@ -32,7 +32,7 @@ from aosat_mj.bed_spec import add_particles, set_wall_friction
 from aosat_mj.config import ContactsSection
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.model import AosatModel, StowedRegolith, build_model, chamber_from_spec, load_spec, mass_properties
-from aosat_mj.simulator import set_contact_options
+from aosat_mj.physics import set_contact_options
 from aosat_mj.state import free_joint_adr
 
 DRIVE_ARMATURE_KGM2 = 0.035  # [kg m^2] about AOSAT-1's J_xx

@@ -9,7 +9,7 @@ import numpy as np
 
 from aosat_mj.errors import SimulationError
 from aosat_mj.model import AosatModel
-from controllers.smallmat import matmul, norm3
+from controllers.smallmat import norm3
 
 # Soft contacts let a sphere sink into a wall a little (below 1 % of a radius at the
 # default contact settings); past 10 % of its radius outside the inner volume a
@@ -45,10 +45,11 @@ def check_stable(data: mujoco.MjData, t_s: float, warnings: list[str]) -> None:
         raise SimulationError(f"the simulation went unstable by t = {t_s:.3f} s: {reason}")
 
 
-def check_contained(data: mujoco.MjData, aosat: AosatModel, t_s: float) -> None:
-    """No particle may leave the chamber: an error naming the particle and the time."""
-    rot = data.xmat[aosat.bus_body_id].reshape(3, 3)
-    p_body = matmul(data.xpos[aosat.particle_body_ids] - data.xpos[aosat.bus_body_id], rot)
+def check_contained(p_body: np.ndarray, aosat: AosatModel, t_s: float) -> None:
+    """No particle may leave the chamber: an error naming the particle and the time.
+
+    ``p_body`` (P, 3) are the grain centres from the bus origin [m, B].
+    """
     inside = aosat.chamber.contains(p_body, (1 - CONTAINMENT_TOLERANCE) * aosat.particle_radii_m)
     if not inside.all():
         j = int(np.flatnonzero(~inside)[0])

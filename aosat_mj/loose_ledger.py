@@ -153,7 +153,8 @@ class LooseMass:
         of its inertia about x_cm) less the force's moment from the bus's centre of mass.
         The rotor's share passes its hinge whole, for an axisymmetric rotor has no
         gradient torque about its axis. The sum over all is the rigid formula for the
-        whole inertia (``gravity_gradient_per_body``). The bus row is overwritten.
+        whole inertia (``aosat_mj.reference.gravity_gradient_per_body``). The bus row is
+        overwritten.
         """
         lay, rot = self.layout, self._rot_bi
         r_body = mat_vec3(rot.T, r_cm_eci_m)

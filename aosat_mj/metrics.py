@@ -1,4 +1,4 @@
-"""Requirement metrics of a run, computed from its records (paper Table 1).
+"""Requirement metrics of a run, computed from its records (paper Table 1: ``aosat_mj.table1``).
 
 Each metric is a pure function of the record arrays, so that it can be
 recomputed from a ``records.parquet`` without rerunning anything. Times are
@@ -11,18 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from aosat_mj.constants import RAD_S_PER_RPM
+from aosat_mj.table1 import CONE_HALF_ANGLE_DEG, KNOWLEDGE_PHASES, RATE_LIMIT_RAD_S, SPIN_TOLERANCE, met
 from controllers import elementwise
 from controllers.base import AD_COARSE, AD_FINE
 
-# The requirements of the paper's Table 1, defined here once.
-RATE_LIMIT_RAD_S = 0.01  # req. 3: de-tumbled below 0.01 rad/s (also the de-spin target)
-DETUMBLE_LIMIT_ORBITS = 6.0  # req. 3: ... within 6 orbits
-CONE_HALF_ANGLE_DEG = 5.0  # req. 4: body z within 5 deg of its target
-SPIN_TOLERANCE = 0.02  # req. 5: the spin held within 2 % of its target
-SETTLE_LIMIT_S = 60.0  # req. 6: the spin steady within 1 minute
-RATE_KNOWLEDGE_RAD_S = 1e-3  # req. 1: rates known to 1e-3 rad/s
-ATTITUDE_KNOWLEDGE_RAD = 1e-3  # req. 2: attitude known to 1e-3 rad (0.057 deg)
-KNOWLEDGE_PHASES = ("nominal", "spin")  # where requirements 1 and 2 are assessed
 
 
 def first_time_for_good(t_s: np.ndarray, ok: np.ndarray) -> float | None:
@@ -261,9 +253,6 @@ def knowledge_metrics(records: dict, modes: tuple[str, ...], star_period_s: floa
     unavailable = float(np.sum(in_phases & ~estimated) / n_phase) if n_phase else None
     out["estimate_unavailable_fraction"] = unavailable
     out.update(_star_availability(records, phase_masks, star_period_s))
-    p99_rate, p99_att = out["rate_error_p99_rad_s"], out["attitude_error_p99_rad"]
-    out["rate_knowledge_met"] = None if p99_rate is None else bool(p99_rate <= RATE_KNOWLEDGE_RAD_S
-                                                                   and unavailable == 0.0)
-    out["attitude_knowledge_met"] = None if p99_att is None else bool(p99_att <= ATTITUDE_KNOWLEDGE_RAD
-                                                                      and unavailable == 0.0)
+    out["rate_knowledge_met"] = met("R1", out)
+    out["attitude_knowledge_met"] = met("R2", out)
     return out

@@ -8,7 +8,6 @@ and ``aosat_mj.environment``, instead of once per step in Python.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,15 +20,13 @@ from aosat_mj.geomagnetic import GeomagneticField
 from aosat_mj.orbit import OrbitElements, TwoBodyOrbit, omega_orbit_eci_rad_s, rot_orbit_to_eci
 from aosat_mj.rotations import matrix_to_quat_wxyz
 
-if TYPE_CHECKING:
-    from aosat_mj.config import Scenario
 
 CHUNK = 4096  # control steps computed at a time, ahead of the loop
 
 
-def orbit_elements(scenario: Scenario) -> OrbitElements:
-    """The scenario's orbit at the epoch (circular unless ``orbit.eccentricity`` > 0)."""
-    o = scenario.orbit
+def orbit_elements(orbit) -> OrbitElements:
+    """The ``[orbit]`` section's orbit at the epoch (circular unless ``orbit.eccentricity`` > 0)."""
+    o = orbit
     elements = OrbitElements.circular(
         altitude_m=o.altitude_km * 1e3, inclination_rad=math.radians(o.inclination_deg),
         raan_rad=math.radians(o.raan_deg), arg_latitude_rad=math.radians(o.arg_latitude_deg))
@@ -41,20 +38,33 @@ def orbit_elements(scenario: Scenario) -> OrbitElements:
     return elements
 
 
+def orbit_period_s(orbit) -> float:
+    """[s] the two-body period of the ``[orbit]`` section's orbit."""
+    return TwoBodyOrbit(orbit_elements(orbit)).period_s
+
+
 class OrbitEnvironment:
     """What the spacecraft meets along its analytic orbit, as a function of time only.
 
     ``rows`` holds the current chunk: arrays with a leading axis over control
     steps, keyed as ``at_times`` returns them; ``index(k)`` gives step k's row.
+
+    Parameters
+    ----------
+    orbit, geomagnetic
+        The ``[orbit]`` section (``aosat_mj.config.OrbitSection``) and the ``[geomagnetic]``
+        one (``aosat_mj.geomagnetic.FieldParams``).
+    control_period_s
+        [s] the period of the control steps.
     """
 
-    def __init__(self, scenario: Scenario, control_period_s: float):
-        self.orbit = TwoBodyOrbit(orbit_elements(scenario))
-        self.jd0 = julian_date_from_iso(scenario.orbit.epoch_utc)
+    def __init__(self, orbit, geomagnetic, control_period_s: float):
+        self.orbit = TwoBodyOrbit(orbit_elements(orbit))
+        self.jd0 = julian_date_from_iso(orbit.epoch_utc)
         self.gmst0_rad = gmst_rad(self.jd0)
         self.decimal_year = decimal_year_from_jd(self.jd0)
         # The truth field; its secular variation is taken at the epoch (a 10-day run moves it < 1 nT).
-        self.field = GeomagneticField(scenario.geomagnetic)
+        self.field = GeomagneticField(geomagnetic)
         self.period_s = control_period_s
         self._chunk_start = -1
         self.rows: dict[str, np.ndarray] = {}

@@ -39,7 +39,6 @@ import importlib
 import importlib.util
 import inspect
 import math
-import re
 import sys
 import time
 from pathlib import Path
@@ -49,27 +48,14 @@ import numpy as np
 
 from aosat_mj.budget import wall_clock_alarm
 from aosat_mj.errors import ConfigError, RunOverBudget, one_line
+from aosat_mj.flight_config import USER_LAW_MODES, check_factory_text
 from controllers.base import ActuatorCommand, Navigation
 
 if TYPE_CHECKING:
     from aosat_mj.config import Scenario
 
-_NAME = r"[A-Za-z_]\w*"
-#: "package.module:name" or "some/file.py:name".
-FACTORY_PATTERN = re.compile(rf"^(?:{_NAME}(?:\.{_NAME})*|[^:]+\.py):{_NAME}$")
-ALLOWED = '"package.module:name" or "path/to/file.py:name"'
-#: The modes whose law can be the user's own (``controller.<mode>_law = "python"``).
-USER_LAW_MODES = ("detumble", "nominal", "spin", "despin")
-
-
 class LawError(RuntimeError):
     """A user's law or controller misbehaved in flight; the message names it and what it did."""
-
-
-def check_factory_text(spec: str, field: str = "controller.factory") -> None:
-    """Raise ConfigError unless ``spec`` has the factory's form (nothing is imported)."""
-    if not FACTORY_PATTERN.match(spec):
-        raise ConfigError(f"{field} = {spec!r} is not allowed: expected {ALLOWED}")
 
 
 def _refuse(field: str, spec: str, why: str) -> ConfigError:
@@ -119,7 +105,7 @@ def _what(exc: BaseException) -> str:
 
 
 def load_factory(spec: str, field: str = "controller.factory") -> Callable:
-    """The callable that ``spec`` names (``FACTORY_PATTERN``); ConfigError if it is not there."""
+    """The callable that ``spec`` names (``flight_config.FACTORY_PATTERN``); ConfigError if it is not there."""
     check_factory_text(spec, field)
     where, _, attr = spec.rpartition(":")
     factory = getattr(_module(spec, where, field), attr, None)

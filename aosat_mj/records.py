@@ -20,13 +20,10 @@ import math
 import re
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
-from aosat_mj.rotations import (
-    cross_rows, euler321_from_matrix, quat_conj_wxyz, quat_mul_wxyz, quat_to_matrix_wxyz,
-)
-from controllers.smallmat import mat_vec3, matmul, sym_eig3
+from aosat_mj.rotations import euler321_from_matrix, quat_conj_wxyz, quat_mul_wxyz, quat_to_matrix_wxyz
+from controllers.smallmat import sym_eig3
 from controllers import elementwise
 from controllers.base import AD_STATUS_NAMES
 from controllers.mode_manager import MODES
@@ -190,21 +187,6 @@ class ParticleSamples:
             return {}
         return {"particles_record_index": np.array(self._index), "particles_body_m": self._pos[:n],
                 "particles_speed_rel_m_s": self._speed[:n]}
-
-
-def particles_body_state(model: mujoco.MjModel, data: mujoco.MjData, bus_body_id: int,
-                         particle_body_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Particle centres in body axes from the bus origin [m] (P, 3), and their speed
-    relative to the bus [m/s] (P,), at the current state (kinematics done)."""
-    rot = data.xmat[bus_body_id].reshape(3, 3)
-    rel = data.xpos[particle_body_ids] - data.xpos[bus_body_id]
-    bus_dadr = model.jnt_dofadr[model.body_jntadr[bus_body_id]]
-    omega_world = mat_vec3(rot, data.qvel[bus_dadr + 3:bus_dadr + 6])
-    v_bus = data.qvel[bus_dadr:bus_dadr + 3]
-    dofs = model.jnt_dofadr[model.body_jntadr[particle_body_ids]][:, None] + np.arange(3)
-    v = data.qvel[dofs]  # free joints: linear velocity of each centre, world axes
-    v_rel = v - v_bus - cross_rows(np.broadcast_to(omega_world, rel.shape), rel)
-    return matmul(rel, rot), np.linalg.norm(v_rel, axis=1)
 
 
 # ---------------------------------------------------------------- derived records

@@ -1,11 +1,11 @@
 """The control loop: MuJoCo steps the physics, the flight software flies it.
 
 Each control step: fire due events, sense, control, actuate, set the
-disturbance wrenches, then ``mj_step(model, data, nstep)``: MuJoCo runs the
-``nstep`` physics steps of the control period in C. Records are written to
-preallocated columns (``aosat_mj.records``); the ledger of a rigid
-spacecraft, the derived records and the summary are computed, vectorised,
-after the run.
+disturbance wrenches, then the physics object (``aosat_mj.physics``: rigid, or
+with the bed loose) runs MuJoCo's ``nstep`` physics steps of the control period
+in C. Records are written to preallocated columns (``aosat_mj.records``); the
+ledger of a rigid spacecraft, the derived records and the summary are computed,
+vectorised, after the run.
 
 Frames (docs/physics.md section 2): the MuJoCo world has ECI axes and its
 origin at the system centre of mass at t = 0. The orbit is propagated
@@ -21,76 +21,36 @@ against the body: a small error on torques of order 1e-7 N m.
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 
 from aosat_mj import actuators, disturbances, records as rec_schema
-from aosat_mj.coils import MagnetorquerCoils, mean_rotation_applied
+from aosat_mj.coils import mean_rotation_applied
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.constants import R_EARTH_EQ_M, RAD_S_PER_RPM
 from aosat_mj.disturbances import DisturbanceModels
-from aosat_mj.errors import SimulationError, UserCodeError, one_line
+from aosat_mj.errors import SimulationError, UserCodeError
 from aosat_mj.flight_software import build_coil_driver, build_flight_software, build_navigator
 from aosat_mj.health import (
-    MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, check_contained, check_stable,
-    check_step_rotation,
+    MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, check_step_rotation,
 )
 from aosat_mj.ledger import RigidLedger
-from aosat_mj.loose_ledger import LooseLedger
 from aosat_mj.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
 from aosat_mj.oracle import TruthNavigator
 from aosat_mj.plugins import LawError
 from aosat_mj.orbit_environment import OrbitEnvironment
+from aosat_mj.physics import build_physics
+from aosat_mj.physics.base import PhysicsSettings
 from aosat_mj.rotations import cross3, quat_conj_mul_wxyz
 from aosat_mj.sensors import SensorSuite
-from aosat_mj.state import free_joint_adr, initial_motion, release, set_rigid_motion
+from aosat_mj.state import initial_motion
 from aosat_mj.summary import FlightLog, run_summary
 from controllers.base import ZERO3, Controller, SensorReadings
 from controllers.flight import as_flight_software
 from controllers.smallmat import mat_vec3, norm3
-
-_INTEGRATORS = {
-    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-}
-_SOLVERS = {"Newton": mujoco.mjtSolver.mjSOL_NEWTON, "CG": mujoco.mjtSolver.mjSOL_CG,
-            "PGS": mujoco.mjtSolver.mjSOL_PGS}
-_CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
-
-
-def set_physics_options(model: mujoco.MjModel, scenario: Scenario, n_particles: int) -> None:
-    """Integrator, step and solver of the flown model: ``[physics]``, or ``[contacts]`` for a loose bed.
-
-    NaN must stop the run, not silently reset it; nothing collides in a rigid model.
-    """
-    phys = scenario.physics
-    model.opt.timestep = phys.timestep_s
-    model.opt.integrator = _INTEGRATORS[phys.integrator]
-    flags = mujoco.mjtDisableBit
-    model.opt.disableflags |= flags.mjDSBL_AUTORESET
-    if n_particles == 0:
-        model.opt.disableflags |= flags.mjDSBL_CONTACT | flags.mjDSBL_CONSTRAINT
-        return
-    set_contact_options(model, scenario.contacts)
-
-
-def set_contact_options(model: mujoco.MjModel, contacts) -> None:
-    """Step, integrator and constraint solver of ``contacts`` (a ``[contacts]`` section)."""
-    c = contacts
-    model.opt.timestep = c.timestep_s
-    model.opt.integrator = _INTEGRATORS[c.integrator]
-    model.opt.solver = _SOLVERS[c.solver]
-    model.opt.cone = _CONES[c.cone]
-    model.opt.iterations = c.iterations
-    model.opt.tolerance = c.tolerance
-
 
 @dataclass
 class RunResult:
@@ -106,8 +66,8 @@ class _Step:
     """One control step's state, passed between the loop's stages (one instance, reused)."""
 
     __slots__ = ("k", "t", "row", "rot_bi", "rot_ib", "com_body", "omega_body", "wheel_speed", "q_bi",
-                 "b_eci", "b_body", "sun_body", "eclipse", "r_eci", "omega_world", "rotor_angle", "readings",
-                 "dipole", "tau_mtq", "motor", "friction", "torques", "tau_couple", "rate")
+                 "b_eci", "b_body", "sun_body", "eclipse", "r_eci", "readings",
+                 "dipole", "tau_mtq", "motor", "friction", "torques", "tau_couple", "tau_ext_body", "rate")
 
 
 class Simulator:
@@ -144,19 +104,21 @@ class Simulator:
         self.nstep = scenario.physics.steps_per_control
         self.wheel = scenario.reaction_wheel
         self.rigid_ledger = RigidLedger(aosat)
-        self._coils_on = False
         self._held_dipole = (ZERO3, ZERO3)  # the dipole [A m^2, B] and field [T, ECI] held
-        self._bind_model(aosat)
+        settings = PhysicsSettings(scenario.physics, scenario.contacts, self.wheel.max_torque_nm,
+                                   self.control_period_s)
+        self.physics = build_physics(aosat, settings, self.rigid_ledger)
+        self._nstep_next = self.physics.nstep
+        # Rows recorded rigid, for the ledger computed after the run: None, all of them.
+        self._rigid_rows = None if aosat.n_particles == 0 else 0
         # The loose bed a release event will let go, built now: compiling is not free.
         self._release_aosat = (build_model(scenario.regolith.bed(seed), aosat.model_path, fuse=True)
                                if any(e.action == "release" for e in scenario.events) else None)
-        self.environment = OrbitEnvironment(scenario, self.control_period_s)
+        self.environment = OrbitEnvironment(scenario.orbit, scenario.geomagnetic, self.control_period_s)
         self.disturbances = DisturbanceModels(scenario.disturbances, disturbances.box_facets(aosat.bus_size_m))
         self.sensors = SensorSuite(scenario, seed)
         self._star_t_s = 0.0  # [s] when a star-tracker head last gave a solution (the start before the first)
         phys = scenario.physics
-        self._max_rotation = phys.adaptive_reference_rate_rad_s * phys.timestep_s  # [rad] per step
-        self._max_steps = 100 * self.nstep  # a guard against a runaway rate, far above any real one
         # A gyrostat's nutation rate is h_wheel / sqrt(J_yy J_zz) (Hughes 1986, ch. 7).
         j = self.rigid_ledger.inertia_body_kgm2
         self._wheel_nutation_per_rad_s = self.rigid_ledger.rotor_axial_kgm2 / math.sqrt(j[1, 1] * j[2, 2])
@@ -181,44 +143,26 @@ class Simulator:
         """The gyro (a test may wrap its ``read`` to inject a fault)."""
         return self.sensors.gyro
 
-    # ---------------------------------------------------------------- set-up
+    # The physics object's model, data and spacecraft, for inspection (they change at a release).
+    model = property(lambda self: self.physics.model)
+    data = property(lambda self: self.physics.data)
+    aosat = property(lambda self: self.physics.aosat)
 
-    def _bind_model(self, aosat: AosatModel) -> None:
-        """Fly ``aosat``: copy its model, set the options, make the data, the coils and the ledger."""
-        self.aosat = aosat
-        # A copy: the simulator sets options, limits and the coils' gravity compensation,
-        # which must not leak into another simulator built on the same AosatModel.
-        self.model = m = copy.copy(aosat.model)
-        set_physics_options(m, self.scenario, aosat.n_particles)
-        self.data = mujoco.MjData(m)
-        m.actuator_ctrlrange[aosat.wheel_actuator_id] = (-self.wheel.max_torque_nm, self.wheel.max_torque_nm)
-        self.coils = MagnetorquerCoils(m, aosat.bus_body_id)
-        self._rigid = aosat.n_particles == 0
-        self.loose_ledger = None if self._rigid else LooseLedger(m, aosat, self.data, self.control_period_s)
-        self._mass = self.loose_ledger.mass if self.loose_ledger else None
-        # Rate-adaptive steps only for a rigid spacecraft: contacts need their fixed step.
-        self._adaptive = self._rigid and self.scenario.physics.adaptive_step
-        self._nstep_next = (self.nstep if self._rigid
-                            else round(self.control_period_s / self.scenario.contacts.timestep_s))
-        self._bus_qadr, self._bus_dadr = free_joint_adr(m, aosat.bus_body_id)
+    # ---------------------------------------------------------------- set-up
 
     def _set_initial_state(self) -> None:
         """Attitude and rates of the scenario, with the system centre of mass at rest at the origin."""
         env = {name: values[0] for name, values in self.environment.at_times(np.zeros(1)).items()}
-        rot_bi, omega_body = initial_motion(self.scenario, env["rot_oi"], env["omega_oi_eci_rad_s"])
-        set_rigid_motion(self.model, self.data, self.aosat, rot_bi, omega_body,
-                         self.scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM)
+        rot_bi, omega_body = initial_motion(self.scenario.initial, env["rot_oi"], env["omega_oi_eci_rad_s"])
+        self.physics.set_motion(rot_bi, omega_body, self.scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM)
 
-    def _release(self, t_s: float) -> None:
+    def _release(self, t_s: float, i_rec: int) -> None:
         """Let the stowed block go as the loose bed, the total angular momentum kept exactly."""
-        old = (self.model, self.data, self.aosat)
-        dipole, b = self._held_dipole
-        self._bind_model(self._release_aosat)
-        change = release(*old, self.rigid_ledger.inertia_body_kgm2, self.rigid_ledger.rotor_axial_kgm2,
-                         self.model, self.data, self.aosat, self._mass)
-        self.coils.set(dipole, b)
-        self._release_log = {"t_s": t_s, "n_particles": int(self.aosat.n_particles),
-                             "bus_rate_change_rad_s": change}
+        self.physics, change = self.physics.release(self._release_aosat, *self._held_dipole)
+        self._nstep_next = self.physics.nstep
+        self._rigid_rows = i_rec
+        self._release_log = {"t_s": t_s, "n_particles": int(self.physics.aosat.n_particles),
+                             "bus_rate_change_rad_s": change, "record": i_rec}
 
     # ---------------------------------------------------------------- the loop
 
@@ -241,7 +185,7 @@ class Simulator:
         n_rec = (n_steps + decimation - 1) // decimation + 1
         rec = rec_schema.allocate(n_rec)
         particles = rec_schema.ParticleSamples(n_rec, (self._release_aosat or self.aosat).n_particles)
-        log = FlightLog(loose=self._release_aosat is not None or not self._rigid)
+        log = FlightLog(loose=self._release_aosat is not None or self._rigid_rows == 0)
         bar = _progress_bar(n_steps) if progress else None
         wall0 = time.perf_counter()
         try:
@@ -265,9 +209,7 @@ class Simulator:
                     recorded = k % decimation == 0 or last
                     tau_ext_world = self._control_step(k, rec, i_rec, recorded, apply=not last)
                     if recorded:
-                        if not self._rigid and particles.due(i_rec, last):
-                            particles.add(i_rec, *rec_schema.particles_body_state(
-                                self.model, self.data, self.aosat.bus_body_id, self.aosat.particle_body_ids))
+                        self.physics.sample_particles(particles, i_rec, last)
                         i_rec += 1
                     self._check_health(k, last)  # after the record: a stopped run keeps the bad state
                     if last:
@@ -288,24 +230,16 @@ class Simulator:
 
     def _physics_step(self, k: int, warnings: list[str]) -> None:
         """MuJoCo's steps of one control period, then the health checks."""
-        t_next = (k + 1) * self.control_period_s
-        try:
-            mujoco.mj_step(self.model, self.data, self._nstep_next)
-        except (ValueError, mujoco.FatalError) as exc:  # an engine error (its arena full): the run stops
-            raise SimulationError(f"the simulation stopped by t = {t_next:.3f} s: MuJoCo {one_line(exc)}") from None
-        check_stable(self.data, t_next, warnings)
-        if not self._rigid:
-            check_contained(self.data, self.aosat, t_next)
+        self.physics.step(self._nstep_next, (k + 1) * self.control_period_s, warnings)
 
     def _finish(self, rec, n_written, particles, log) -> RunResult:
         """Trim the records, add the rigid ledger and the derived records, and summarise."""
-        if self.loose_ledger is not None:
-            self.loose_ledger.flush(rec)
+        self.physics.finish(rec)
         records = {name: values[:n_written] for name, values in rec.items()}
         records.update(particles.arrays())
         # The rigid part of the run (all of it, or up to a release) has its ledger computed now.
         release_row = self._release_log["record"] if self._release_log else None
-        n_rigid = n_written if release_row is None and self._rigid else (release_row or 0)
+        n_rigid = n_written if self._rigid_rows is None else self._rigid_rows
         if n_rigid:
             rigid = self.rigid_ledger.records({name: values[:n_rigid] for name, values in records.items()})
             for name, values in rigid.items():
@@ -315,7 +249,7 @@ class Simulator:
                                                   60.0 / rate if rate > 0 else 60.0))
         log.final_mode = self.mode
         log.transitions, log.refused = self.flight.transitions, self.flight.refused
-        log.ledger_check = self.loose_ledger.check if self.loose_ledger else None
+        log.ledger_check = self.physics.ledger_check
         log.momentum_drift_max = self.books.max_drift
         log.energy_gain_max = self.books.energy_gain_rel if log.loose else None
         if self._release_log is not None:
@@ -332,8 +266,7 @@ class Simulator:
             event = events[self._next_event]
             self._next_event += 1
             if event.action == "release":
-                self._release(t)
-                self._release_log["record"] = i_rec
+                self._release(t, i_rec)
             elif event.action == "mode":
                 self.flight.command_mode(event.value, t)
 
@@ -361,9 +294,8 @@ class Simulator:
         if recorded:
             self._record(s, rec, i_rec)
         tau_ext_world = self._external_torque_world(s)
-        if not self._rigid and apply:
-            self.loose_ledger.hold(s.motor + s.friction, s.rotor_angle, s.wheel_speed, tau_ext_world,
-                                   s.omega_world)
+        if apply:
+            self.physics.after_control(s.motor + s.friction, tau_ext_world)
         return tau_ext_world
 
     def _check_health(self, k: int, last: bool) -> None:
@@ -377,12 +309,9 @@ class Simulator:
 
     def _check_books(self, s: _Step) -> None:
         """The momentum (and a loose bed's energy) against what the external torques explain."""
-        if self._rigid:
-            h, parts = self.rigid_ledger.momentum_eci_nms(s.rot_bi, s.omega_body, s.wheel_speed)
-        else:
-            h, parts, dissipated, energy = self.loose_ledger.books()
-            if dissipated is not None:
-                self.books.check_energy(s.t, dissipated, energy)
+        h, parts, dissipated, energy = self.physics.books(s.rot_bi, s.omega_body, s.wheel_speed)
+        if dissipated is not None:
+            self.books.check_energy(s.t, dissipated, energy)
         self.books.check_momentum(s.t, h, self._impulse_eci_nms, parts)
 
     def _begin_step(self, k: int, i_rec: int) -> _Step:
@@ -390,29 +319,16 @@ class Simulator:
         s = self._step
         s.k, s.t = k, k * self.control_period_s
         self.time_s = s.t
-        self._fire_events(s.t, i_rec)  # first: a release changes the model flown
-        m, d, a = self.model, self.data, self.aosat
+        self._fire_events(s.t, i_rec)  # first: a release changes the physics flown
         s.row = self.environment.index(k)
-        mujoco.mj_kinematics(m, d)
-        s.rot_bi = d.xmat[a.bus_body_id].reshape(3, 3)
+        s.rot_bi, s.com_body, s.omega_body, s.wheel_speed, s.q_bi = self.physics.begin_step()
         s.rot_ib = s.rot_bi.T
-        if self._rigid:
-            s.com_body = self.rigid_ledger.com_body_m
-        else:
-            self._mass.update()
-            s.com_body = self._mass.com_body_m
-        s.omega_body = d.qvel[self._bus_dadr + 3:self._bus_dadr + 6].copy()
-        s.wheel_speed = float(d.qvel[a.rotor_dof_id])
-        if not self._rigid:
-            s.omega_world = mat_vec3(s.rot_bi, s.omega_body)
-            s.rotor_angle = self.loose_ledger.price_work(s.omega_world, s.wheel_speed)
         rows, i = self.environment.rows, s.row
         s.b_eci = rows["b_eci_t"][i]
         s.b_body = mat_vec3(s.rot_ib, s.b_eci)
         s.sun_body = mat_vec3(s.rot_ib, rows["sun_eci"][i])
         s.eclipse = bool(rows["eclipse"][i])
         s.r_eci = rows["r_eci_m"][i]
-        s.q_bi = d.qpos[self._bus_qadr + 3:self._bus_qadr + 7]
         return s
 
     def _sense(self, s: _Step) -> SensorReadings:
@@ -451,20 +367,8 @@ class Simulator:
 
     def _disturb(self, s: _Step) -> None:
         """The disturbance torques [N m, B], and the wrenches MuJoCo applies for them."""
-        d, a = self.data, self.aosat
         rows, i = self.environment.rows, s.row
-        xfrc = d.xfrc_applied
-        if not self.scenario.disturbances.gravity_gradient:
-            gg = ZERO3
-            if not self._rigid:
-                xfrc[a.bus_body_id] = 0.0
-        elif self._rigid:
-            # Rigid: the per-body wrenches would sum exactly to the rigid-body torque about
-            # the centre of mass, and nothing else moves.
-            gg = disturbances.gravity_gradient_torque_rigid_nm(mat_vec3(s.rot_ib, s.r_eci),
-                                                               self.rigid_ledger.inertia_body_kgm2)
-        else:  # each grain where it is, the rigid tree as one wrench on the bus
-            gg = self._mass.gravity_gradient(s.r_eci, xfrc)
+        gg = self.physics.gravity_gradient_nm(s.r_eci, s.rot_ib, self.scenario.disturbances.gravity_gradient)
         drag, srp, res = self.disturbances.couples_body_nm(
             mat_vec3(s.rot_ib, rows["v_rel_eci_m_s"][i]), float(rows["density_kg_m3"][i]), s.sun_body,
             s.eclipse, s.b_body, s.com_body)
@@ -472,25 +376,16 @@ class Simulator:
         # Drag, SRP and the residual dipole act on the bus as couples: the orbit is
         # analytic, so their (1e-5 N) net forces are left out.
         s.tau_couple = drag + srp + res
-        if self._rigid:
-            s.tau_couple = s.tau_couple + gg
-            xfrc[a.bus_body_id, 3:] = mat_vec3(s.rot_bi, s.tau_couple)
-        else:
-            xfrc[a.bus_body_id, 3:] += mat_vec3(s.rot_bi, s.tau_couple)
+        s.tau_ext_body = s.tau_couple + gg
+        self.physics.apply_external(s.rot_bi, s.tau_couple, s.tau_ext_body)
 
     def _apply(self, s: _Step) -> None:
         """Hold the commands over the control period: coils, motor, bearing friction, step size."""
-        d, a = self.data, self.aosat
         s.rate = self._rotation_rate(s.omega_body, s.wheel_speed)
-        if self._adaptive:
-            self._nstep_next = self._adaptive_steps(s.rate)
-        if s.dipole is not ZERO3 or self._coils_on:  # a zero dipole held: nothing to set
-            self.coils.set(s.dipole, s.b_eci)
-            self._coils_on = s.dipole is not ZERO3
+        self._nstep_next = self.physics.plan_steps(s.rate)
         self._held_dipole = (s.dipole, s.b_eci)
-        d.ctrl[a.wheel_actuator_id] = s.motor
         s.friction = actuators.wheel_friction_torque_nm(s.wheel_speed, self.wheel)
-        d.qfrc_applied[a.rotor_dof_id] = s.friction
+        self.physics.hold(s.dipole, s.b_eci, s.motor, s.friction)
 
     def _record(self, s: _Step, rec: dict, i: int) -> None:
         """Write record row ``i``, in ``records.STEP_FIELDS`` order: this runs every recorded step."""
@@ -529,14 +424,11 @@ class Simulator:
         rec["ad_status"][i] = nav.status
         rec["star_gap_s"][i] = s.t - self._star_t_s
         rec["r_eci_m"][i] = s.r_eci
-        if not self._rigid:  # its ledger in blocks (a rigid one's after the run, RigidLedger.records)
-            self.loose_ledger.keep(rec, i)
+        self.physics.keep(rec, i)  # a loose ledger in blocks (a rigid one's after the run)
 
     def _external_torque_world(self, s: _Step) -> np.ndarray:
         """The external torque on the system over the period, world axes [N m], for the impulse."""
-        gg = s.torques[0]
-        tau_ext_body = s.tau_couple if self._rigid else s.tau_couple + gg
-        tau_ext_world = mat_vec3(s.rot_bi, tau_ext_body)
+        tau_ext_world = mat_vec3(s.rot_bi, s.tau_ext_body)
         if s.dipole is not ZERO3:
             # The coils' torque turns with the body within the hold: its mean is (R A m) x B,
             # A the mean rotation over the period at the current rate.
@@ -549,19 +441,6 @@ class Simulator:
         momentum drives, J_a |Omega| / sqrt(J_yy J_zz)."""
         wx, wy, wz = omega_body_rad_s.tolist()
         return math.sqrt(wx * wx + wy * wy + wz * wz) + self._wheel_nutation_per_rad_s * abs(wheel_speed_rad_s)
-
-    def _adaptive_steps(self, rate: float) -> int:
-        """Fewest equal physics steps in this control period that turn the body by <= theta_max.
-
-        ``rate`` is ``_rotation_rate`` [rad/s]; theta_max = reference rate x
-        ``physics.timestep_s`` (0.065 rad by default, about the converged 35 rpm
-        x 0.01 s). The step is never longer than the control period. The timestep
-        set here is the one MuJoCo uses for the next ``mj_step`` call.
-        """
-        nstep = min(self._max_steps, max(1, math.ceil(rate * self.control_period_s / self._max_rotation)))
-        if nstep != self._nstep_next:
-            self.model.opt.timestep = self.control_period_s / nstep
-        return nstep
 
 
 def _payload(scenario: Scenario):

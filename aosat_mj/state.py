@@ -11,7 +11,6 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from aosat_mj.config import Scenario
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.loose_ledger import LooseMass
 from aosat_mj.model import AosatModel, system_inertia_world
@@ -49,12 +48,11 @@ def set_rigid_motion(model: mujoco.MjModel, data: mujoco.MjData, aosat: AosatMod
     mujoco.mj_forward(model, data)
 
 
-def initial_motion(scenario: Scenario, rot_oi: np.ndarray,
-                   omega_oi_eci_rad_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The scenario's initial attitude R_BI (3, 3) and body rate omega_BI (3,) [rad/s, B],
-    from ``initial.euler321_bo_deg`` relative to the orbit frame (R_OI ``rot_oi`` at t = 0)
-    and ``initial.omega_body_rpm``, relative to ECI or, with ``rate_frame = "orbit"``, to O."""
-    init = scenario.initial
+def initial_motion(initial, rot_oi: np.ndarray, omega_oi_eci_rad_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The initial attitude R_BI (3, 3) and body rate omega_BI (3,) [rad/s, B] of the ``[initial]``
+    section: ``euler321_bo_deg`` relative to the orbit frame (R_OI ``rot_oi`` at t = 0) and
+    ``omega_body_rpm``, relative to ECI or, with ``rate_frame = "orbit"``, to O."""
+    init = initial
     rot_bi = mat_mat3(rot_oi, matrix_from_euler321(*np.deg2rad(init.euler321_bo_deg)))
     omega_body = np.asarray(init.omega_body_rpm) * RAD_S_PER_RPM
     if init.rate_frame == "orbit":

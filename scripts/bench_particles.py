@@ -100,7 +100,8 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from aosat_mj.config import ContactsSection, load_scenario
+from aosat_mj.config import ContactsSection
+from aosat_mj.loading import load_scenario
 from aosat_mj.model import AosatModel, LooseRegolith, build_model
 from aosat_mj.simulator import Simulator
 

@@ -18,13 +18,14 @@ import time
 
 import numpy as np
 
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.model import build_model, mass_properties
+from aosat_mj.orbit_environment import orbit_period_s
 from aosat_mj.reference import attitude_error_rad, torque_free_gyrostat
 from aosat_mj.simulator import Simulator
 
-ORBIT_S = 5553.6  # [s]
+ORBIT_S = orbit_period_s(load_scenario("tumble").orbit)  # [s]
 OMEGA0_RPM = 35.0
 QUIET = ["disturbances.gravity_gradient=false", "disturbances.drag=false", "disturbances.srp=false",
          "gyro.perfect=true", "magnetometer.perfect=true", "sun_sensor.perfect=true"]

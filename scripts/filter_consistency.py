@@ -19,7 +19,7 @@ import os
 
 from aosat_mj.batch.executors import mp_context
 from aosat_mj.consistency import QUANTITIES, consistency
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from controllers.mode_manager import MODES
 
 KEEP = ("t_s", "mode", "ad_status", "eclipse", *(k for pair in QUANTITIES.values() for k in pair))

@@ -34,7 +34,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.constants import STANDARD_GRAVITY_M_S2
 from aosat_mj.simulator import Simulator
 

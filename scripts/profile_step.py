@@ -25,7 +25,7 @@ import json
 import time
 from collections import defaultdict
 
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.simulator import Simulator
 from bench import loose_hold_scenario
 
@@ -109,7 +109,7 @@ def _step_another_bed(sim: Simulator, grains: int, totals: dict[str, float]) -> 
     import mujoco
     bed = Simulator(loose_hold_scenario(grains, 2.0))
     bed.run()
-    m, d, nstep = bed.model, bed.data, bed._nstep_next
+    m, d, nstep = bed.model, bed.data, bed.physics.nstep
     physics = sim._physics_step
 
     def step(k, warnings):
@@ -142,7 +142,7 @@ def first_calls(particles: int, repeats: int = 100) -> dict:
     import numpy as np
     sim = Simulator(loose_hold_scenario(particles, 2.0))
     sim.run()  # a bed in contact
-    m, d, nstep = sim.model, sim.data, sim._nstep_next
+    m, d, nstep = sim.model, sim.data, sim.physics.nstep
     a, mat, p = np.ones(3), np.eye(3), np.ones((particles, 3))
     out = {}
     for name, call in _PROBES.items():

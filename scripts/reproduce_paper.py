@@ -39,16 +39,14 @@ from pathlib import Path
 import numpy as np
 
 from aosat_mj import recording
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.detumble_limit import detumble_limit
-from aosat_mj.metrics import (
-    ATTITUDE_KNOWLEDGE_RAD, CONE_HALF_ANGLE_DEG, DETUMBLE_LIMIT_ORBITS, RATE_KNOWLEDGE_RAD_S, SETTLE_LIMIT_S,
-    SPIN_TOLERANCE,
-)
+from aosat_mj.table1 import BY_ID, CONE_HALF_ANGLE_DEG, DETUMBLE_LIMIT_ORBITS, SETTLE_LIMIT_S, SPIN_TOLERANCE, met
+from aosat_mj.orbit_environment import orbit_period_s
 from aosat_mj.run import fly
 
-ORBIT_S = 5553.6  # [s] 400 km
+ORBIT_S = orbit_period_s(load_scenario("detumble").orbit)  # [s] the paper's 400 km orbit
 # Paper Table 3: de-tumble time [orbits] against the initial rate [rpm on each axis].
 PAPER_TABLE_3 = {30: 5.32, 35: 5.77, 40: 6.05, 45: 6.43, 50: 6.93, 55: 7.10, 60: 7.60}
 LAWS = {"pd": "PD (paper Eq. 14)", "bdot_gyro": "B-dot (gyro)", "momentum": "momentum (default)"}
@@ -144,45 +142,43 @@ def requirements_report(table: list[dict], figures: dict[str, dict], max_orbits:
 
     lines = ["# AOSAT-1 ACS requirements (paper Table 1)", "",
              "| # | requirement | measured | margin | verdict |", "|---|---|---|---|---|"]
-    for number, key, limit, unit, what in (
-            (1, "rate_error_p99_rad_s", RATE_KNOWLEDGE_RAD_S, "rad/s", "rates known to 1e-3 rad/s"),
-            (2, "attitude_error_p99_rad", ATTITUDE_KNOWLEDGE_RAD, "rad", "attitude known to 1e-3 rad")):
+    for req in (BY_ID["R1"], BY_ID["R2"]):
+        key, limit, unit = req.metrics[0], req.limit, req.unit
         for fig, phase in (("fig8_nominal", "nominal"), ("fig6_spin", "spin")):
             s = figures[fig]
             value, gap = s.get(key), s.get("estimate_unavailable_fraction")
-            met = s.get("rate_knowledge_met" if number == 1 else "attitude_knowledge_met")
-            lines.append(f"| {number} | {what} ({phase}; 99th percentile of the error) | "
+            lines.append(f"| {req.id[1:]} | {req.title}: {phase} (99th percentile of the error) | "
                          + ("no estimate | - | FAIL |" if value is None else
                             f"{value:.3g} {unit}, no estimate {100 * gap:.1f} % of the time | "
-                            f"{limit / value:.2g} x | {verdict(bool(met))} |"))
+                            f"{limit / value:.2g} x | {verdict(bool(met(req.id, s)))} |"))
     for law, label in laws.items():
         r = row(35, law) if any(x["rpm"] == 35 for x in table) else row(table[0]["rpm"], law)
         t = r["detumble_time_orbits"]
-        lines.append(f"| 3 | de-tumble to below 0.01 rad/s within 6 orbits, from {r['rpm']:g} rpm on "
-                     f"each axis, {label} | "
+        lines.append(f"| 3 | {BY_ID['R3'].title}, from {r['rpm']:g} rpm on each axis, {label} | "
                      + (f"not within the {max_orbits:g} orbits run | - | FAIL |" if t is None else
-                        f"{t:.2f} orbits | {DETUMBLE_LIMIT_ORBITS - t:+.2f} orbits | {verdict(t <= DETUMBLE_LIMIT_ORBITS)} |"))
+                        f"{t:.2f} orbits | {DETUMBLE_LIMIT_ORBITS - t:+.2f} orbits | {verdict(met('R3', r))} |"))
     for fig, label in NOMINAL_LAWS.items():
         nominal = figures[fig]
         cone, worst = nominal["time_in_cone_5deg_orbits"], nominal.get("worst_last_orbit_deg")
-        lines.append(f"| 4 | body z within a 5 deg half-cone of its target (nadir), from 90 deg off, {label} | "
-                     + (f"never in {nominal['duration_s'] / ORBIT_S:.1f} orbits; {nominal['pointing_error_deg']:.1f} deg "
-                        f"at the end | {CONE_HALF_ANGLE_DEG - nominal['pointing_error_deg']:+.1f} deg | FAIL |"
+        lines.append(f"| 4 | {BY_ID['R4'].title} of its target (nadir), from 90 deg off, {label} | "
+                     + (f"never in {nominal['duration_s'] / ORBIT_S:.1f} orbits; "
+                        f"{nominal['pointing_error_deg']:.1f} deg at the end | "
+                        f"{CONE_HALF_ANGLE_DEG - nominal['pointing_error_deg']:+.1f} deg | FAIL |"
                         if cone is None else
                         f"inside after {cone:.2f} orbits, {worst:.2f} deg at worst over the last orbit | "
-                        f"{CONE_HALF_ANGLE_DEG - worst:+.2f} deg | PASS |"))
+                        f"{CONE_HALF_ANGLE_DEG - worst:+.2f} deg | {verdict(met('R4', nominal))} |"))
     spin = figures["fig6_spin"]
     rate = spin["spin_rate_rpm"]
-    lines.append("| 5 | spin at 1 rpm about body x | "
+    lines.append(f"| 5 | {BY_ID['R5'].title}, 1 rpm | "
                  + ("never settled | - | FAIL |" if rate is None else
-                    f"{rate:.4f} rpm (mean over the hold) | {abs(rate - 1) * 100:.2f} % off, "
-                    f"allowed {SPIN_TOLERANCE:.0%} | {verdict(abs(rate - 1) <= SPIN_TOLERANCE)} |"))
+                    f"{rate:.4f} rpm (mean over the hold) | {abs(rate - 1) * 100:.2f} % off, allowed "
+                    f"{SPIN_TOLERANCE:.0%} | {verdict(met('R5', {'spin_rate_rpm': rate, 'spin_target_rpm': 1.0}))} |"))
     for key, fig, what in (("spin_settle_time_s", "fig6_spin", "spin up"),
                            ("despin_settle_time_s", "fig7_despin", "de-spin")):
         t = figures[fig][key]
         lines.append(f"| 6 | {what} to steady state within 1 minute | "
                      + ("never | - | FAIL |" if t is None else
-                        f"{t:.1f} s | {SETTLE_LIMIT_S - t:+.1f} s | {verdict(t <= SETTLE_LIMIT_S)} |"))
+                        f"{t:.1f} s | {SETTLE_LIMIT_S - t:+.1f} s | {verdict(met('R6', {key: t}))} |"))
     lines += [
         "",
         "Steady state: within 2 % of the 1 rpm target for good (spin), below 0.01 rad/s for good",

@@ -37,7 +37,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from aosat_mj.config import MODES, load_scenario
+from aosat_mj.config import MODES
+from aosat_mj.loading import load_scenario
 from aosat_mj.simulator import Simulator
 
 CASES = ((1.0, 0.25), (4.0, 0.1))  # (spin rate [rpm], regolith mass [kg])

@@ -4,7 +4,7 @@ import shlex
 
 from aosat_mj.batch import flatten_summary
 from aosat_mj.cli import build_parser
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.simulator import Simulator
 
 TIMING = {"wall_time_s", "real_time_factor"}  # the only summary values a rerun may change

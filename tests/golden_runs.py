@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aosat_mj.config import load_scenario_dict, scenario_from_dict
+from aosat_mj.loading import load_scenario_dict, scenario_from_dict
 from aosat_mj.simulator import Simulator
 
 GOLDEN_DIR = Path(__file__).with_name("golden")

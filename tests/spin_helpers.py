@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from aosat_mj.config import MODES, FlightSection, apply_overrides, load_scenario_dict, scenario_from_dict
+from aosat_mj.config import MODES, FlightSection
+from aosat_mj.loading import apply_overrides, load_scenario_dict, scenario_from_dict
 from aosat_mj.simulator import Simulator
 from controllers.mode_manager import ModeManagerParams
 

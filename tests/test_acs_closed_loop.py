@@ -14,7 +14,8 @@ import sys
 import numpy as np
 import pytest
 
-from aosat_mj.config import Event, load_scenario
+from aosat_mj.config import Event
+from aosat_mj.loading import load_scenario
 from aosat_mj.errors import ConfigError
 from aosat_mj.metrics import pointing_error_deg
 from aosat_mj.simulator import Simulator

@@ -162,7 +162,7 @@ def test_distributions_draw_within_their_parameters():
                  st.text(alphabet=st.characters(exclude_categories=("Cs", "Cc")), max_size=20),
                  st.lists(st.floats(allow_nan=False, allow_infinity=False), max_size=3)))
 def test_override_values_round_trip_bit_for_bit(value):
-    from aosat_mj.config import apply_overrides
+    from aosat_mj.loading import apply_overrides
 
     back = apply_overrides({}, [f"orbit.x={toml_literal(value)}"])["orbit"]["x"]
     assert repr(back) == repr(value)

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aosat_mj.config import ContactsSection, load_scenario
+from aosat_mj.config import ContactsSection
+from aosat_mj.loading import load_scenario
 from spin_helpers import Flown
 
 

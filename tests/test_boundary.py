@@ -17,7 +17,7 @@ import pytest
 from aosat_mj import limits, records
 from aosat_mj.batch.sweep import load_sweep
 from aosat_mj.cli import main
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.errors import ConfigError
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.detumble_limit import detumble_limit, momentum_bound_time_s
 from controllers.momentum import MomentumBangBang, MomentumGains
 from law_inputs import readings

@@ -19,12 +19,12 @@ from aosat_mj.disturbances import (
     Facets,
     box_facets,
     drag_force_torque_body,
-    gravity_gradient_per_body,
     gravity_gradient_torque_rigid_nm,
     residual_dipole_torque_body_nm,
     srp_force_torque_body,
 )
 from aosat_mj.errors import ConfigError
+from aosat_mj.reference import gravity_gradient_per_body
 from aosat_mj.orbit import MU_EARTH_M3_S2, R_EARTH_EQ_M
 from strategies import unit_vectors
 

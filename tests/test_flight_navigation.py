@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.flight_software import build_navigator, uploaded_state
 from aosat_mj.metrics import knowledge_metrics
 from aosat_mj.oracle import TruthNavigator
@@ -88,7 +88,7 @@ def test_a_bad_coil_strategy_is_one_line():
 def test_the_upload_is_the_true_state_plus_its_stated_error():
     exact = load_scenario("nominal", ["flight.orbit_position_error_m=0", "flight.orbit_velocity_error_m_s=0"])
     _, r0, v0 = uploaded_state(exact)
-    r, v = TwoBodyOrbit(orbit_elements(exact)).state_eci(np.zeros(1))
+    r, v = TwoBodyOrbit(orbit_elements(exact.orbit)).state_eci(np.zeros(1))
     np.testing.assert_array_equal(r0, r[0])
     np.testing.assert_array_equal(v0, v[0])
     # Over 200 seeds the position error / sigma is chi-square with 600 dof: its mean

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from aosat_mj import constants
-from aosat_mj.config import FlightSection, Scenario, load_scenario, scenario_from_dict
+from aosat_mj.config import FlightSection, Scenario
+from aosat_mj.loading import load_scenario, scenario_from_dict
 from aosat_mj.errors import ConfigError
 from aosat_mj.flight_software import bdot_gain_nms, build_flight_software, flight_gains
 from controllers.base import AD_DIVERGED, ConstantController, OffController

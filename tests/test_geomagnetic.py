@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from pyIGRF14.calculate import igrf12syn
 
-from aosat_mj.config import ConfigError, Scenario, scenario_from_dict
+from aosat_mj.config import ConfigError, Scenario
+from aosat_mj.loading import scenario_from_dict
 from aosat_mj.constants import (
     IGRF14_G10_NT, IGRF14_G11_NT, IGRF14_H11_NT, IGRF14_SV_G10_NT_YR, IGRF14_SV_G11_NT_YR,
     IGRF14_SV_H11_NT_YR, IGRF_REFERENCE_RADIUS_M, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M,
@@ -140,7 +141,7 @@ def test_dipole_model_is_bit_identical_to_the_old_path():
     np.testing.assert_array_equal(magnetic_field_eci_t(r_eci, theta, 2027.0, dipole),
                                   magnetic_field_eci_t(r_eci, theta, 2027.0))
     scenario = dataclasses.replace(Scenario(), geomagnetic=FieldParams(model="dipole"))
-    env = OrbitEnvironment(scenario, 0.1)
+    env = OrbitEnvironment(scenario.orbit, scenario.geomagnetic, 0.1)
     t_s = np.array([0.0, 0.1, 4000.0, 86400.0])
     r, _ = env.orbit.state_eci(t_s)
     np.testing.assert_array_equal(
@@ -150,7 +151,7 @@ def test_dipole_model_is_bit_identical_to_the_old_path():
 
 def test_default_truth_is_igrf14_degree_13():
     assert Scenario().geomagnetic == FieldParams("igrf14", 13)
-    env = OrbitEnvironment(Scenario(), 0.1)
+    env = OrbitEnvironment(Scenario().orbit, Scenario().geomagnetic, 0.1)
     t_s = np.array([0.0, 3000.0])
     r, _ = env.orbit.state_eci(t_s)
     theta = env.gmst0_rad + OMEGA_EARTH_RAD_S * t_s

@@ -24,7 +24,7 @@ import pytest
 
 from aosat_mj import recording
 from aosat_mj.cli import main
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.run import MANIFEST, check_outputs, fly
 
 
@@ -151,7 +151,7 @@ def test_a_signal_during_the_renames_waits_until_they_are_done(tmp_path, monkeyp
 
 KILL_MID_COMMIT = textwrap.dedent("""
     import os, signal, sys
-    from aosat_mj.config import load_scenario
+    from aosat_mj.loading import load_scenario
     from aosat_mj.run import fly
     out = sys.argv[1]
     fly(load_scenario("tumble", duration_s=0.5, seed=1), out)

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from aosat_mj import keys as key_rules
-from aosat_mj.config import load_scenario, load_scenario_dict
+from aosat_mj.loading import load_scenario, load_scenario_dict
 from aosat_mj.errors import ConfigError, SimulationError, shown
 from aosat_mj.scenario_keys import keys, markdown
 from aosat_mj.simulator import Simulator

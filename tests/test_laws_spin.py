@@ -334,7 +334,7 @@ def test_mode_controller_restarts_the_ramp_on_entering_spin():
 
 
 def test_ramp_profile_via_the_scenario_overrides():
-    from aosat_mj.config import load_scenario
+    from aosat_mj.loading import load_scenario
     from aosat_mj.errors import ConfigError
 
     s = load_scenario("spin", ["spin.profile=ramp", "despin.profile=ramp",

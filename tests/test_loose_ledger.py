@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from aosat_mj import disturbances, loose_ledger
+from aosat_mj import loose_ledger, reference
 from aosat_mj.ledger import group_matrix
 from aosat_mj.loose_ledger import ledger_rows
 from aosat_mj.model import parallel_axis_kgm2
@@ -74,7 +74,7 @@ def test_the_ledger_of_a_state_is_the_sum_over_its_bodies(flown):
     sim, _ = flown
     m, d, a = sim.model, sim.data, sim.aosat
     ref = per_body(m, d, a)
-    got = {k: v[0] for k, v in ledger_rows(sim.loose_ledger.layout, d.qpos[None], d.qvel[None]).items()}
+    got = {k: v[0] for k, v in ledger_rows(sim.physics.ledger.layout, d.qpos[None], d.qvel[None]).items()}
     h_got = np.array([got["h_bus_eci_nms"], got["h_wheel_eci_nms"], got["h_regolith_eci_nms"]])
     h_scale = np.abs(ref["h"]).max()
     np.testing.assert_allclose(h_got, ref["h"], rtol=0, atol=TOL * h_scale)
@@ -95,7 +95,7 @@ def test_the_recorded_ledger_is_the_ledger_of_the_recorded_states(flown, monkeyp
     monkeypatch.setattr(loose_ledger, "_BLOCK_GRAIN_ROWS", 7 * sim.aosat.n_particles)
     small = Simulator(sim.scenario)
     rec = small.run().records
-    assert len(small.loose_ledger._work) == 7
+    assert len(small.physics.ledger._work) == 7
     loose = result.records["t_s"] >= T_RELEASE_S
     assert loose.sum() > 7 * 20
     for name in ("h_regolith_eci_nms", "kinetic_energy_regolith_j", "inertia_body_kgm2",
@@ -109,7 +109,7 @@ def test_the_gravity_gradient_is_the_per_body_model(flown):
     """The grains' tidal forces one by one, and the tree's wrench as the sum of its bodies'."""
     sim, result = flown
     m, d, a = sim.model, sim.data, sim.aosat
-    mass_state = sim.loose_ledger.mass
+    mass_state = sim.physics.ledger.mass
     mujoco.mj_kinematics(m, d)
     mass_state.update()
     r = result.records["r_eci_m"][-1]
@@ -117,7 +117,7 @@ def test_the_gravity_gradient_is_the_per_body_model(flown):
     tau_body = mass_state.gravity_gradient(r, xfrc)
 
     bodies, mass, x, inertia, x_cm = every_body(m, d)
-    force, torque = disturbances.gravity_gradient_per_body(r, x, x_cm, mass, inertia)
+    force, torque = reference.gravity_gradient_per_body(r, x, x_cm, mass, inertia)
     grains = np.isin(bodies, a.particle_body_ids)
     f_scale = np.abs(force).max()
     np.testing.assert_allclose(xfrc[bodies[grains], :3], force[grains], rtol=0, atol=TOL * f_scale)

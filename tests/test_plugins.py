@@ -16,7 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from aosat_mj.cli import main
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.errors import ConfigError
 from aosat_mj.simulator import Simulator
 from examples.rate_damper.laws import RateDamper

@@ -44,7 +44,7 @@ def test_profile_step_times_every_stage_and_changes_nothing():
         from profile_step import timed_simulator
     finally:
         sys.path.remove(str(SCRIPTS))
-    from aosat_mj.config import load_scenario
+    from aosat_mj.loading import load_scenario
     from aosat_mj.simulator import Simulator
 
     scenario = load_scenario("detumble", duration_s=3.0)
@@ -187,7 +187,7 @@ def test_viewer_screenshot_draws_the_default_layout(tmp_path):
 
     if shutil.which("chromium") is None:
         pytest.skip("needs Debian's chromium on the PATH")
-    from aosat_mj.config import load_scenario
+    from aosat_mj.loading import load_scenario
     from aosat_mj.run import fly
 
     fly(load_scenario("spin", duration_s=30.0), rrd=tmp_path / "s.rrd")

@@ -23,8 +23,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from aosat_mj import disturbances
-from aosat_mj.config import load_scenario, scenario_from_dict
+from aosat_mj import reference
+from aosat_mj.loading import load_scenario, scenario_from_dict
 from aosat_mj.model import build_model
 from aosat_mj.orbit import MU_EARTH_M3_S2
 from aosat_mj.reference import attitude_error_rad
@@ -195,7 +195,7 @@ def _tumbling_simulator():
 
 def _generalised_forces(sim, dipole_body_am2, b_eci_t):
     """(qfrc_passive - qfrc_bias, qacc) with the coils set; everything else unchanged."""
-    sim.coils.set(np.asarray(dipole_body_am2, float), np.asarray(b_eci_t, float))
+    sim.physics.coils.set(np.asarray(dipole_body_am2, float), np.asarray(b_eci_t, float))
     mujoco.mj_forward(sim.model, sim.data)
     return sim.data.qfrc_passive - sim.data.qfrc_bias, sim.data.qacc.copy()
 
@@ -366,7 +366,7 @@ def test_gravity_gradient_per_body_sums_to_the_rigid_torque(gravity_gradient_run
         rot = d.ximat[bodies].reshape(-1, 3, 3)
         inertia_world = np.einsum("kij,kj,klj->kil", rot, m.body_inertia[bodies], rot)
         x_cm = mass @ x / mass.sum()
-        force, torque = disturbances.gravity_gradient_per_body(r, x, x_cm, mass, inertia_world)
+        force, torque = reference.gravity_gradient_per_body(r, x, x_cm, mass, inertia_world)
         total_world = torque.sum(axis=0) + np.cross(x - x_cm, force).sum(axis=0)
         rot_bi = d.xmat[aosat.bus_body_id].reshape(3, 3)
         expected = gg_closed_form_body(r[None], q[None], inertia)[0]

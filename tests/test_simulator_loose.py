@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aosat_mj import recording
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.model import build_model, rerun_geometry
 from aosat_mj.rerun_writer import write_rrd
 from aosat_mj.simulator import Simulator

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from aosat_mj.config import MODES, load_scenario
+from aosat_mj.config import MODES
+from aosat_mj.loading import load_scenario
 from aosat_mj.model import LumpedRegolith, build_model, mass_properties
 from spin_helpers import (
     MANAGER, REQ6_S, REST_RAD_S, SINK_LIMIT, T_SPIN_S, WHEEL_MAX_RPM, Flown, spin_cycle_holds,

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.sensors import SecondStarTrackerParams, StarTracker, StarTrackerParams
 from aosat_mj.simulator import Simulator
 from controllers.base import SensorReadings

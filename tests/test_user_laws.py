@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from aosat_mj.cli import main
-from aosat_mj.config import load_scenario
+from aosat_mj.loading import load_scenario
 from aosat_mj.errors import ConfigError
 from aosat_mj.simulator import Simulator
 from batch_helpers import one_error_line

@@ -93,7 +93,7 @@ A run depends on its index alone, never on the number of runs or workers.
 Its command is ``aosat-mj run SCENARIO --seed S [--duration D] --set k=v ...``
 with every value written as a TOML literal that reads back to the same
 number (``repr`` of a float), and the batch flies exactly the Scenario that
-command builds (``config.load_scenario``).
+command builds (``loading.load_scenario``).
 
 The resolved sweep (``Sweep.resolved``, kept in ``batch.json``) has the
 [quick] changes applied, keys in ``section.key`` form, the scenario reference
@@ -122,7 +122,8 @@ import numpy as np
 from aosat_mj import config as _config
 from aosat_mj import limits, recording
 from aosat_mj.batch.results import run_name
-from aosat_mj.config import Scenario, load_scenario, load_scenario_dict, parse_override
+from aosat_mj.config import Scenario
+from aosat_mj.loading import load_scenario, load_scenario_dict, parse_override
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.tomlfile import find_toml, read_toml

@@ -41,7 +41,7 @@ import json
 import math
 
 from aosat_mj.constants import RAD_S_PER_RPM as _RPM, STANDARD_GRAVITY_M_S2 as G0_M_S2
-from aosat_mj.metrics import RATE_LIMIT_RAD_S, SETTLE_LIMIT_S, SPIN_TOLERANCE
+from aosat_mj.table1 import RATE_LIMIT_RAD_S, SETTLE_LIMIT_S, SPIN_TOLERANCE
 from aosat_mj.batch.results import fail_safe_transitions
 from aosat_mj.report.folder import Batch
 

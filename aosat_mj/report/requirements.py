@@ -1,4 +1,4 @@
-"""The paper's Table 1 requirements, pass or fail per run, and the worst runs on each."""
+"""The paper's Table 1 requirements (``aosat_mj.table1``), pass or fail per run, and the worst runs on each."""
 
 from __future__ import annotations
 
@@ -8,14 +8,10 @@ from typing import Callable
 
 import numpy as np
 
-from aosat_mj.metrics import (
-    ATTITUDE_KNOWLEDGE_RAD, CONE_HALF_ANGLE_DEG, DETUMBLE_LIMIT_ORBITS, RATE_KNOWLEDGE_RAD_S, SETTLE_LIMIT_S,
-    SPIN_TOLERANCE,
-)
+from aosat_mj.table1 import DEFAULT_SPIN_RATE_RPM, TABLE_1, UNAVAILABLE, rule_text
 from aosat_mj.report.folder import Batch, as_float
 from aosat_mj.report.statistics import wilson_interval
 
-DEFAULT_SPIN_RATE_RPM = 1.0  # Table 1 req. 5: 1 rpm about body x
 N_WORST = 3
 
 
@@ -72,83 +68,59 @@ def scenario_phases(batch: Batch) -> dict[str, bool] | None:
 
 
 def requirements(batch: Batch) -> list[Requirement]:
-    """The requirements this batch's columns define (module docstring), in Table 1 order."""
+    """The requirements this batch's columns define, in Table 1 order (``aosat_mj.table1``), then
+    the joint row, the fail-safes and whether each run finished."""
     ok = np.array([s == "ok" for s in batch.text("status")], dtype=bool)
     reqs: list[Requirement] = []
     phases = scenario_phases(batch)
-    phase_of = {"out.detumble_time_orbits": "detumble", "out.spin_rate_rpm": "spin",
-                "out.spin_settle_time_s": "spin", "out.despin_settle_time_s": "despin"}
 
-    def no_phase(column) -> bool:
-        if phases is not None and column in phase_of:
-            return not phases[phase_of[column]]
+    def no_phase(column: str, phase: str | None) -> bool:
+        if phases is not None and phase is not None:
+            return not phases[phase]
         return _null_in_every_ok_run(batch, ok, column)
 
-    def add(rid, title, rule, columns, met, worst):
-        absent = [c for c in columns if no_phase(c)]
-        if absent:
-            reqs.append(Requirement(rid, title, rule, None, _no_phase_note(absent), ()))
-        else:
-            reqs.append(Requirement(rid, title, rule, ok & met, None, tuple(worst)))
-
-    def larger(column):
-        return WorstSpec(column, column.removeprefix("out."), lambda b: b.numeric(column))
-
-    gap = "out.estimate_unavailable_fraction"
-    available = batch.numeric(gap) == 0 if batch.has(gap) else np.ones(batch.n_rows, dtype=bool)
-    c = "out.rate_error_p99_rad_s"
-    if batch.has(c):
-        add("R1", f"rates known to {RATE_KNOWLEDGE_RAD_S:g} rad/s in nominal and spin",
-            f"{c} <= {RATE_KNOWLEDGE_RAD_S:g} (99th percentile of the estimate's error) and {gap} == 0",
-            [c], (batch.numeric(c) <= RATE_KNOWLEDGE_RAD_S) & available, [larger(c)])
-    c = "out.attitude_error_p99_rad"
-    if batch.has(c):
-        add("R2", f"attitude known to {ATTITUDE_KNOWLEDGE_RAD:g} rad in nominal and spin",
-            f"{c} <= {ATTITUDE_KNOWLEDGE_RAD:g} (99th percentile of the estimate's error) and {gap} == 0",
-            [c], (batch.numeric(c) <= ATTITUDE_KNOWLEDGE_RAD) & available, [larger(c)])
-    c = "out.detumble_time_orbits"
-    if batch.has(c):
-        add("R3", "de-tumble below 0.01 rad/s within 6 orbits",
-            f"{c} <= {DETUMBLE_LIMIT_ORBITS:g} (null: fail)", [c],
-            batch.numeric(c) <= DETUMBLE_LIMIT_ORBITS, [larger(c)])
-    c = "out.time_in_cone_5deg_orbits"
-    if batch.has(c):
-        add("R4", f"point body z within a {CONE_HALF_ANGLE_DEG:g} deg half cone", f"{c} not null", [c],
-            np.isfinite(batch.numeric(c)), [larger(c)])
-    c = "out.spin_rate_rpm"
-    if batch.has(c):
+    for row in TABLE_1:
+        columns = {f"out.{m}": phase for m, phase in zip(row.metrics, row.phases) if batch.has(f"out.{m}")}
+        if not columns:
+            continue
+        absent = [c for c, phase in columns.items() if no_phase(c, phase)]
+        present = [c for c in columns if c not in absent]
         target, source = _spin_target_rpm(batch)
-
-        def spin_error(b: Batch, target=target) -> np.ndarray:
-            # Relative error; absolute where the target is 0 rpm (no division by zero).
-            scale = np.where(target != 0, np.abs(target), 1.0)
-            return np.abs(b.numeric("out.spin_rate_rpm") - target) / scale
-
-        add("R5", "spin at the target rate about body x",
-            f"abs({c} - target) <= {SPIN_TOLERANCE:.0%} of target, target {source} (null: fail)", [c],
-            np.abs(batch.numeric(c) - target) <= SPIN_TOLERANCE * np.abs(target),
-            [WorstSpec(c, "abs(spin rate - target) / target", spin_error)])
-    settle = [c for c in ("out.spin_settle_time_s", "out.despin_settle_time_s") if batch.has(c)]
-    if settle:
-        absent = [c for c in settle if no_phase(c)]
-        present = [c for c in settle if c not in absent]
-        rule = " and ".join(f"{c} <= {SETTLE_LIMIT_S:g}" for c in settle) + " (null: fail)"
-        if present:
-            met = np.logical_and.reduce([batch.numeric(c) <= SETTLE_LIMIT_S for c in present])
-            note = None if not absent else \
-                f"{' and '.join(absent)}: the scenario has no such phase, that part not assessed"
-            reqs.append(Requirement("R6", "spin and de-spin to steady state within 1 minute", rule,
-                                    ok & met, note, tuple(larger(c) for c in present)))
-        else:
-            reqs.append(Requirement("R6", "spin and de-spin to steady state within 1 minute", rule,
-                                    None, _no_phase_note(absent), ()))
+        rule = rule_text(row, list(columns), gap=f"out.{UNAVAILABLE}", target=source)
+        if not present:
+            reqs.append(Requirement(row.id, row.title, rule, None, _no_phase_note(absent), ()))
+            continue
+        values = {c.removeprefix("out."): batch.numeric(c) for c in present}
+        if batch.has(f"out.{UNAVAILABLE}"):
+            values[UNAVAILABLE] = batch.numeric(f"out.{UNAVAILABLE}")
+        values["spin_target_rpm"] = target
+        note = None if not absent else f"{' and '.join(absent)}: the scenario has no such phase, that part not assessed"
+        reqs.append(Requirement(row.id, row.title, rule, ok & row.verdict(values), note,
+                                tuple(_worst(c, target) for c in present)))
     reqs.extend(_joint(reqs))
     c = "out.n_fail_safes"
     if batch.has(c):
-        add("no-fs", "no fail-safe tripped", f"{c} == 0 (null: fail)", [c],
-            batch.numeric(c) == 0, [larger(c)])
+        met = ok & (batch.numeric(c) == 0)
+        if no_phase(c, None):
+            reqs.append(Requirement("no-fs", "no fail-safe tripped", f"{c} == 0 (null: fail)", None,
+                                    _no_phase_note([c]), ()))
+        else:
+            reqs.append(Requirement("no-fs", "no fail-safe tripped", f"{c} == 0 (null: fail)", met, None,
+                                    (_worst(c, None),)))
     reqs.append(Requirement("ran", "the run finished", 'status == "ok"', ok, None, ()))
     return reqs
+
+
+def _worst(column: str, target: np.ndarray | None) -> WorstSpec:
+    """How the worst runs on a column are ranked: the spin rate by its error against the target,
+    the rest by their value."""
+    if column == "out.spin_rate_rpm":
+        def spin_error(b: Batch, target=target) -> np.ndarray:
+            # Relative error; absolute where the target is 0 rpm (no division by zero).
+            scale = np.where(target != 0, np.abs(target), 1.0)
+            return np.abs(b.numeric(column) - target) / scale
+        return WorstSpec(column, "abs(spin rate - target) / target", spin_error)
+    return WorstSpec(column, column.removeprefix("out."), lambda b: b.numeric(column))
 
 
 def _joint(reqs: list[Requirement]) -> list[Requirement]:
