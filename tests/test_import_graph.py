@@ -34,7 +34,7 @@ LAYERS = {
     "configuration": ("config", "flight_config", "scenario_keys"),
     "composition": ("plugins", "oracle", "flight_software", "loading"),
     "loop": ("simulator", "summary", "consistency"),
-    "outputs": ("recording", "rerun_style", "rerun_estimation", "rerun_writer"),
+    "outputs": ("recording", "rerun_style", "rerun_estimation", "rerun_scene", "rerun_writer"),
     "applications": ("run", "cli", "__main__", "batch", "report", "grain_lab", "repose", "detumble_limit",
                      "reference", ""),
 }

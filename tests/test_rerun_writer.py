@@ -11,15 +11,11 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from aosat_mj.rerun_writer import (
-    PRINCIPAL_AXIS_SCALE,
-    decimation_indices,
-    principal_axes_body,
-    quat_mul_wxyz,
-    speed_colors_rgb,
-    write_rrd,
-    wxyz_to_xyzw,
+from aosat_mj.rerun_style import (
+    PRINCIPAL_AXIS_SCALE, decimation_indices, principal_axes_body, speed_colors_rgb, wxyz_to_xyzw,
 )
+from aosat_mj.rerun_writer import write_rrd
+from aosat_mj.rotations import quat_mul_wxyz
 
 N = 500
 P = 8  # particles
@@ -275,7 +271,7 @@ def test_quaternion_helpers_agree_with_mujoco():
 def test_wheel_cylinder_axis_is_the_wheel_axis(axis):
     # Rerun cylinders lie along their local z; the logged rotation must take
     # z onto the wheel axis (checked with MuJoCo's rotation, 1e-15 rounding).
-    from aosat_mj.rerun_writer import rotation_z_to_xyzw
+    from aosat_mj.rerun_style import rotation_z_to_xyzw
 
     q_xyzw = rotation_z_to_xyzw(axis)
     z_rotated = np.zeros(3)

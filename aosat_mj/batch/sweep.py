@@ -111,7 +111,6 @@ import math
 import os
 import shlex
 import tomllib
-import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -121,6 +120,7 @@ import numpy as np
 
 from aosat_mj import config as _config
 from aosat_mj import limits, recording
+from aosat_mj.batch.dispersions import check_dispersion, is_dist, is_int64, is_number, sample_checked
 from aosat_mj.batch.results import run_name
 from aosat_mj.config import Scenario
 from aosat_mj.loading import load_scenario, load_scenario_dict, parse_override
@@ -131,14 +131,7 @@ from aosat_mj.tomlfile import find_toml, read_toml
 _SWEEP_KEYS = {"name", "description", "scenario", "runs", "seed", "duration_s"}
 _QUICK_KEYS = {"scenario", "runs", "duration_s", "set", "grid"}
 _TABLES = {"sweep", "set", "grid", "dispersions", "quick"}
-_DIST_PARAMS = {  # dist -> (required, optional)
-    "normal": ({"mean", "sigma"}, set()),
-    "uniform": ({"low", "high"}, set()),
-    "lognormal": ({"mean", "sigma"}, set()),
-    "truncnormal": ({"mean", "sigma", "low", "high"}, set()),
-    "integers": ({"low", "high"}, set()),
-    "choice": ({"values"}, {"weights"}),
-}
+
 
 
 def sweeps_dir() -> Path:
@@ -154,14 +147,6 @@ def builtin_sweeps() -> list[str]:
 # --------------------------------------------------------------------------
 # Reading and checking a sweep
 # --------------------------------------------------------------------------
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _is_int64(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and abs(value) <= limits.INT_ABS_MAX
 
 
 def _field_default(key: str, where: str) -> Any:
@@ -200,136 +185,6 @@ def _flat_keys(table: Any, where: str, is_leaf: Callable[[Any], bool]) -> dict[s
                 raise ConfigError(f"[{where}] key {k!r} is given twice")
             out[k] = v
     return out
-
-
-def _is_dist(value: Any) -> bool:
-    return isinstance(value, Mapping) and ("dist" in value or "components" in value)
-
-
-def _check_dist(d: Any, name: str, default: Any, component: bool = False) -> dict:
-    """Validate one distribution table for a field whose default is ``default``; normalised copy."""
-    _require(isinstance(d, Mapping) and "dist" in d, name, d,
-             'a table with dist = "normal", "uniform", "lognormal", "truncnormal", "integers" or "choice"')
-    kind = d["dist"]
-    _require(isinstance(kind, str) and kind in _DIST_PARAMS, f"{name}.dist", kind,
-             " or ".join(map(repr, _DIST_PARAMS)))
-    required, optional = _DIST_PARAMS[kind]
-    for p in sorted(set(d) - {"dist"} - required - optional):
-        raise ConfigError(f"unknown parameter {name}.{p}: a {kind!r} distribution takes "
-                          + ", ".join(sorted(required | optional)))
-    for p in sorted(required - set(d)):
-        raise ConfigError(f"{name}.{p} is missing: a {kind!r} distribution takes "
-                          + ", ".join(sorted(required | optional)))
-    vector = isinstance(default, tuple) and not component
-    scalar_kind = ("bool" if isinstance(default, bool) else "int" if isinstance(default, int)
-                   else "str" if isinstance(default, str) else "real")
-    if vector or component:
-        scalar_kind = "real"
-    allowed = {"real": set(_DIST_PARAMS), "int": {"integers", "choice"}}.get(scalar_kind, {"choice"})
-    if kind not in allowed:
-        what = {"int": "an integer", "bool": "a boolean", "str": "a string"}[scalar_kind]
-        raise ConfigError(f"{name}.dist = {kind!r} is not allowed for {what} field: expected "
-                          + " or ".join(repr(k) for k in _DIST_PARAMS if k in allowed))
-    out = {"dist": kind}
-    if kind == "choice":
-        values = d["values"]
-        _require(isinstance(values, list) and len(values) > 0, f"{name}.values", values, "a non-empty list")
-        if vector and any(isinstance(v, list) for v in values):
-            ok = all(isinstance(v, list) and len(v) == len(default) and all(map(_is_number, v)) for v in values)
-            _require(ok, f"{name}.values", values, f"numbers, or lists of {len(default)} numbers")
-        out["values"] = list(values)
-        if "weights" in d:
-            w = d["weights"]
-            ok = (isinstance(w, list) and len(w) == len(values) and all(map(limits.is_number, w))
-                  and all(x >= 0 for x in w) and 0 < sum(w) < math.inf)
-            _require(ok, f"{name}.weights", w, f"{len(values)} numbers >= 0 with a sum > 0")
-            out["weights"] = [float(x) for x in w]
-        return out
-    for p in sorted(required):
-        v = d[p]
-        if kind == "integers":
-            _require(_is_int64(v), f"{name}.{p}", v, "an integer (64-bit)")
-        else:
-            _require(limits.is_number(v), f"{name}.{p}", v, "a finite number")
-        out[p] = v if kind == "integers" else float(v)
-    if "sigma" in out:
-        _require(out["sigma"] >= 0, f"{name}.sigma", d["sigma"], "a number >= 0")
-    if "low" in out:
-        _require(out["low"] <= out["high"], f"{name}.low", d["low"], f"a number <= high = {d['high']!r}")
-        _require(kind == "integers" or math.isfinite(out["high"] - out["low"]), f"{name}.high", d["high"],
-                 "a number within a finite range of low")
-    return out
-
-
-def _check_dispersion(key: str, spec: Any, default: Any) -> dict:
-    name = f"dispersions.{key}"
-    if isinstance(spec, Mapping) and "components" in spec:
-        _require(isinstance(default, tuple), f"{name}.components", spec["components"],
-                 "a single distribution: the field is not a vector")
-        extra = sorted(set(spec) - {"components"})
-        if extra:
-            raise ConfigError(f"unknown parameter {name}.{extra[0]}: give components alone")
-        comps = spec["components"]
-        _require(isinstance(comps, list) and len(comps) == len(default), f"{name}.components", comps,
-                 f"a list of {len(default)} distributions or numbers, one per component")
-        out = []
-        for j, c in enumerate(comps):
-            if _is_number(c):
-                out.append(float(c))
-            else:
-                out.append(_check_dist(c, f"{name}.components[{j}]", default, component=True))
-        return {"components": out}
-    return _check_dist(spec, name, default)
-
-
-def _draw(d: Mapping, rng: np.random.Generator) -> Any:
-    """One value from a checked distribution ``d``."""
-    kind = d["dist"]
-    if kind == "normal":
-        return float(rng.normal(d["mean"], d["sigma"]))
-    if kind == "uniform":
-        return float(rng.uniform(d["low"], d["high"]))
-    if kind == "lognormal":
-        return float(rng.lognormal(d["mean"], d["sigma"]))
-    if kind == "integers":
-        return int(rng.integers(d["low"], d["high"], endpoint=True))
-    if kind == "truncnormal":
-        u = float(rng.random())  # one uniform whatever the parameters: a fixed stream
-        low, high, mean, sigma = d["low"], d["high"], d["mean"], d["sigma"]
-        if sigma == 0 or low == high:
-            return float(min(max(mean, low), high))
-        from scipy.stats import truncnorm
-
-        return float(truncnorm.ppf(u, (low - mean) / sigma, (high - mean) / sigma, loc=mean, scale=sigma))
-    # choice
-    values = d["values"]
-    weights = d.get("weights")
-    p = None if weights is None else np.asarray(weights) / math.fsum(weights)
-    return values[int(rng.choice(len(values), p=p))]
-
-
-def _sample(spec: Mapping, default: Any, rng: np.random.Generator) -> Any:
-    """The dispersed value of one key: a scalar, or a list for a vector field."""
-    if "components" in spec:
-        return [c if isinstance(c, float) else _draw(c, rng) for c in spec["components"]]
-    if isinstance(default, tuple):
-        if spec["dist"] == "choice" and isinstance(spec["values"][0], list):
-            return [float(x) for x in _draw(spec, rng)]
-        return [_draw(spec, rng) for _ in default]
-    return _draw(spec, rng)
-
-
-def _sample_checked(key: str, spec: Mapping, default: Any, rng: np.random.Generator, run: int) -> Any:
-    """``_sample``, refusing a draw that is not a finite number (a lognormal with a large mean
-    overflows to inf), with the run and the key, before any run flies."""
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # scipy's truncnorm warns on extreme tails; the value is checked
-        value = _sample(spec, default, rng)
-    for x in value if isinstance(value, list) else [value]:
-        if isinstance(x, float) and not math.isfinite(x):
-            raise ConfigError(f"dispersions.{key}: run {run} drew {value!r}, which is not allowed: expected "
-                              "finite numbers (narrow the distribution)")
-    return value
 
 
 def toml_literal(value: Any) -> str:
@@ -432,7 +287,7 @@ def load_sweep(ref: str | os.PathLike | Mapping, quick: bool = False,
     head = _read_head(data.get("sweep"), default_name)
     tables = {"set": _flat_keys(data.get("set", {}), "set", lambda v: False),
               "grid": _flat_keys(data.get("grid", {}), "grid", lambda v: False),
-              "dispersions": _flat_keys(data.get("dispersions", {}), "dispersions", _is_dist)}
+              "dispersions": _flat_keys(data.get("dispersions", {}), "dispersions", is_dist)}
     _apply_quick(data.get("quick"), quick, head, tables)
     for item in overrides:
         section, key, value = parse_override(item)
@@ -461,7 +316,7 @@ def load_sweep(ref: str | os.PathLike | Mapping, quick: bool = False,
     n_runs = head["runs"] * math.prod(len(v) for v in grid.values())
     _require(n_runs <= limits.MAX_SWEEP_RUNS, "sweep.runs", head["runs"],
              f"at most {limits.MAX_SWEEP_RUNS} runs in all (runs x grid points), not {n_runs}: split the sweep")
-    dispersions = {key: _check_dispersion(key, dispersions[key], defaults[key]) for key in sorted(dispersions)}
+    dispersions = {key: check_dispersion(key, dispersions[key], defaults[key]) for key in sorted(dispersions)}
 
     scenario_ref = head["scenario"]
     if scenario_ref.endswith(".toml"):
@@ -493,7 +348,7 @@ def _read_head(head: Any, default_name: str) -> dict:
     _require("scenario" in head and isinstance(head["scenario"], str), "sweep.scenario",
              head.get("scenario"), "a shipped scenario name or a .toml file")
     seed = head.get("seed", 0)
-    _require(_is_int64(seed) and seed >= 0, "sweep.seed", seed, "an integer in [0, 2^63 - 1]")
+    _require(is_int64(seed) and seed >= 0, "sweep.seed", seed, "an integer in [0, 2^63 - 1]")
     out = {"name": name, "description": description, "scenario": head["scenario"], "seed": seed}
     _check_runs_and_duration(out, head.get("runs", 1), head.get("duration_s"), "sweep")
     return out
@@ -504,7 +359,7 @@ def _check_runs_and_duration(head: dict, runs: Any, duration_s: Any, where: str)
     _require(isinstance(runs, int) and not isinstance(runs, bool) and 1 <= runs <= limits.MAX_SWEEP_RUNS,
              f"{where}.runs", runs, f"an integer in [1, {limits.MAX_SWEEP_RUNS}] (split a larger sweep)")
     if duration_s is not None:
-        _require(_is_number(duration_s) and duration_s > 0 and math.isfinite(duration_s),
+        _require(is_number(duration_s) and duration_s > 0 and math.isfinite(duration_s),
                  f"{where}.duration_s", duration_s, "a time > 0 s")
         duration_s = float(duration_s)
     head.update(runs=runs, duration_s=duration_s)
@@ -562,7 +417,7 @@ def _expand(resolved: dict, defaults: dict, records_dir, rrd_dir) -> list[RunSpe
             i = g * runs + j
             s = run_seed(seed, i)
             rng = _dispersion_rng(seed, i)
-            inputs = {key: _sample_checked(key, spec, defaults[key], rng, i) for key, spec in dispersions.items()}
+            inputs = {key: sample_checked(key, spec, defaults[key], rng, i) for key, spec in dispersions.items()}
             overrides = [f"{k}={literals[k]}" for k in sorted(literals)]
             overrides += [f"{k}={grid_literals[k][p]}" for k, p in zip(grid_keys, point)]
             overrides += [f"{k}={_literal(f'dispersions.{k} (run {i})', v)}" for k, v in inputs.items()]
