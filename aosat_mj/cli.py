@@ -203,7 +203,7 @@ _INFO_FLAGS = {"regolith.count": "--particles", "regolith.radius_m": "--radius-m
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from aosat_mj import model as mdl
+    from aosat_mj.physics import model as mdl
 
     try:
         if args.particles > 0:

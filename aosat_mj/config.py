@@ -40,7 +40,7 @@ import numpy as np
 
 from aosat_mj import constants, limits
 from aosat_mj.actuators import ReactionWheelParams
-from aosat_mj.bed import LooseRegolith
+from aosat_mj.physics.bed import LooseRegolith
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.flight_config import ControllerSection, FlightSection
@@ -119,7 +119,7 @@ class PhysicsSection:
     # [rad/s] 35 rpm on each axis (6.35 rad/s, the convergence case) plus 2 % for its wheel's
     # nutation, so that this case takes exactly timestep_s steps.
     adaptive_reference_rate_rad_s: float = 6.5
-    # Numerical health, watched as the run flies (aosat_mj.health: the defaults' reasons).
+    # Numerical health, watched as the run flies (aosat_mj.physics.health: the defaults' reasons).
     # [-] largest drift of the total angular momentum from what the external torques explain
     max_momentum_drift: float = 1e-2
     # [rad] largest rotation of the bus in one physics step
@@ -181,7 +181,7 @@ class RegolithSection:
     """The payload: stowed as one block, lumped as a point mass anywhere in the chamber
     (the paper's placement-uncertainty method, Eqs. 4-7; ``aosat-mj info --envelope``),
     or loose particles (from t = 0, or after a ``release`` event). The bed's parameters
-    are those of ``aosat_mj.bed.LooseRegolith``."""
+    are those of ``aosat_mj.physics.bed.LooseRegolith``."""
 
     state: str = "stowed"  # "stowed", "lumped" or "loose"
     mass_kg: float = LooseRegolith.mass_kg  # [kg] Table 2
@@ -204,7 +204,7 @@ class RegolithSection:
 
     def __post_init__(self):
         check_fields("regolith", self)
-        from aosat_mj.model import _chamber_of
+        from aosat_mj.physics.model import _chamber_of
 
         p = [float(v) for v in self.position_body_m]
         _require(bool(_chamber_of(None).contains(np.array([p]))[0]), "regolith.position_body_m", p,
@@ -325,7 +325,7 @@ class Scenario:
             raise ConfigError(f"events.t_s = {releases[0].t_s} of the release is not allowed: expected a "
                               f"time before the run's end, scenario.duration_s = {self.scenario.duration_s} s")
         if releases or self.regolith.state == "loose":
-            from aosat_mj.model import check_bed_fits
+            from aosat_mj.physics.model import check_bed_fits
 
             # The grains fit the chamber (for every seed: the lattice's capacity depends on the
             # largest radius only); a stowed or lumped payload that never goes loose has no grains.

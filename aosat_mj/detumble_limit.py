@@ -103,7 +103,7 @@ def detumble_limit(scenario: Scenario, max_orbits: float = 12.0, *, wheel_parks:
     ``mean_field_t`` (mean |B| over the samples used).
     """
     from aosat_mj.simulator import Simulator
-    from aosat_mj.state import initial_motion
+    from aosat_mj.physics.state import initial_motion
 
     sim = Simulator(scenario)
     env = sim.environment

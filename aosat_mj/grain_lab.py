@@ -27,13 +27,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from aosat_mj.bed import PARTICLE_CONTACT_BITS, LooseRegolith, is_chamber_wall, pack_particles_body_m, particle_radii_m
-from aosat_mj.bed_spec import add_particles, set_wall_friction
+from aosat_mj.physics.bed import PARTICLE_CONTACT_BITS, LooseRegolith, is_chamber_wall, pack_particles_body_m, particle_radii_m
+from aosat_mj.physics.bed_spec import add_particles, set_wall_friction
 from aosat_mj.config import ContactsSection
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.model import AosatModel, StowedRegolith, build_model, chamber_from_spec, load_spec, mass_properties
+from aosat_mj.physics.model import AosatModel, StowedRegolith, build_model, chamber_from_spec, load_spec, mass_properties
 from aosat_mj.physics import set_contact_options
-from aosat_mj.state import free_joint_adr
+from aosat_mj.physics.state import free_joint_adr
 
 DRIVE_ARMATURE_KGM2 = 0.035  # [kg m^2] about AOSAT-1's J_xx
 DRIVE_GAIN_NMS = 100.0  # [N m s] velocity servo holding each driven rate

@@ -76,7 +76,7 @@ MIN_REGOLITH_MASS_KG = 1e-9
 # sigma in all, which keeps the uploaded position of the lowest orbit (100 km) above the Earth.
 MAX_UPLOAD_POSITION_ERROR_M = 1e4  # [m]; a fresh two-line element set is about 1 km
 MAX_UPLOAD_VELOCITY_ERROR_M_S = 10.0  # [m/s]; 52 m/s at most against the 3.2 km/s to escape
-# [-] lattice cells the loose bed's packing enumerates (aosat_mj.model): about 100 B each,
+# [-] lattice cells the loose bed's packing enumerates (aosat_mj.physics.model): about 100 B each,
 # so 2e6 cells take 0.2 GB; a 0.46 mm particle in the shipped chamber reaches it.
 MAX_LATTICE_CELLS = 2_000_000
 # [-] MuJoCo solver iterations: 1e4 is 100 times the default and a run of days.

@@ -80,7 +80,7 @@ def gravity_gradient_per_body(r_cm_eci_m, x_world_m, x_cm_world_m, mass_kg, iner
 
     Per body, so that a shifting mass (loose regolith) feels the gradient where
     it is (docs/physics.md section 5): the reference that the model a loose bed flies,
-    one grain at a time and the rigid tree summed (``aosat_mj.loose_ledger.LooseMass``),
+    one grain at a time and the rigid tree summed (``aosat_mj.physics.loose_ledger.LooseMass``),
     is checked against. With R
     the orbit position of the system centre of mass and rho_k = x_k - x_cm,
 

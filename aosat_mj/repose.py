@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aosat_mj.bed import LooseRegolith
+from aosat_mj.physics.bed import LooseRegolith
 from aosat_mj.config import ContactsSection
 from aosat_mj.grain_lab import SpinningChamber
 

@@ -36,7 +36,7 @@ from pathlib import Path
 
 from aosat_mj import recording
 from aosat_mj.config import MODES, Scenario
-from aosat_mj.model import rerun_geometry
+from aosat_mj.physics.model import rerun_geometry
 from aosat_mj.records import thinned
 from aosat_mj.simulator import RunResult, Simulator
 

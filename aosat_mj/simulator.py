@@ -14,7 +14,7 @@ about the free-falling centre of mass; no 7.7 km/s ever enters the physics
 engine.
 
 Within a control period the magnetorquer torque m x B follows the attitude at
-every integrator stage (``aosat_mj.coils``); the other external torques are
+every integrator stage (``aosat_mj.physics.coils``); the other external torques are
 held in world axes, which at 35 rpm and 10 Hz turns them by up to 0.6 rad
 against the body: a small error on torques of order 1e-7 N m.
 """
@@ -28,17 +28,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aosat_mj import actuators, disturbances, records as rec_schema
-from aosat_mj.coils import mean_rotation_applied
+from aosat_mj.physics.coils import mean_rotation_applied
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.constants import R_EARTH_EQ_M, RAD_S_PER_RPM
 from aosat_mj.disturbances import DisturbanceModels
 from aosat_mj.errors import SimulationError, UserCodeError
 from aosat_mj.flight_software import build_coil_driver, build_flight_software, build_navigator
-from aosat_mj.health import (
+from aosat_mj.physics.health import (
     MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, check_step_rotation,
 )
-from aosat_mj.ledger import RigidLedger
-from aosat_mj.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
+from aosat_mj.physics.ledger import RigidLedger
+from aosat_mj.physics.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
 from aosat_mj.oracle import TruthNavigator
 from aosat_mj.plugins import LawError
 from aosat_mj.orbit_environment import OrbitEnvironment
@@ -46,7 +46,7 @@ from aosat_mj.physics import build_physics
 from aosat_mj.physics.base import PhysicsSettings
 from aosat_mj.rotations import cross3, quat_conj_mul_wxyz
 from aosat_mj.sensors import SensorSuite
-from aosat_mj.state import initial_motion
+from aosat_mj.physics.state import initial_motion
 from aosat_mj.summary import FlightLog, run_summary
 from controllers.base import ZERO3, Controller, SensorReadings
 from controllers.flight import as_flight_software

@@ -54,7 +54,7 @@ import numpy as np
 
 from aosat_mj.loading import load_scenario
 from aosat_mj.constants import AOSAT1_J_XX_KGM2, RAD_S_PER_RPM
-from aosat_mj.model import build_model
+from aosat_mj.physics.model import build_model
 from aosat_mj.orbit_environment import orbit_period_s
 from aosat_mj.simulator import Simulator
 

@@ -102,7 +102,7 @@ import numpy as np
 
 from aosat_mj.config import ContactsSection
 from aosat_mj.loading import load_scenario
-from aosat_mj.model import AosatModel, LooseRegolith, build_model
+from aosat_mj.physics.model import AosatModel, LooseRegolith, build_model
 from aosat_mj.simulator import Simulator
 
 SPIN_RPM = 1.0  # [rpm] about body x

@@ -17,7 +17,7 @@ import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from aosat_mj.bed import LooseRegolith
+from aosat_mj.physics.bed import LooseRegolith
 from aosat_mj.repose import tilt_test
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from aosat_mj.loading import scenario_from_dict
-from aosat_mj.model import build_model, mass_properties
+from aosat_mj.physics.model import build_model, mass_properties
 from aosat_mj.records import STEP_FIELDS
 from aosat_mj.reference import torque_free_gyrostat
 from aosat_mj.simulator import Simulator

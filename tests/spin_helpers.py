@@ -25,7 +25,7 @@ MANAGER = ModeManagerParams()  # the fail-safe thresholds the scenarios fly with
 WHEEL_MAX_RPM = FlightSection().wheel_max_speed_rpm  # 6000 rpm, RWP015 class: the fail-safes' top speed
 AOSAT1_J_XX_KGM2 = FlightSection().j_xx_kgm2  # [kg m^2] the ramp feed-forward's nominal J_xx
 # Soft contacts let a sphere sink into a wall; the simulator stops a run when one is
-# more than this fraction of its radius outside the chamber (aosat_mj.health.CONTAINMENT_TOLERANCE).
+# more than this fraction of its radius outside the chamber (aosat_mj.physics.health.CONTAINMENT_TOLERANCE).
 SINK_LIMIT = 0.1  # [-] of the radius
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from aosat_mj.coils import mean_rotation_applied
+from aosat_mj.physics.coils import mean_rotation_applied
 
 
 @pytest.mark.parametrize("theta", [1e-3, 0.3, 0.64, 2.0, 2 * math.pi])

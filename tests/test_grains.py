@@ -15,7 +15,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from aosat_mj.bed import LooseRegolith
+from aosat_mj.physics.bed import LooseRegolith
 from aosat_mj.config import ContactsSection
 from aosat_mj.grain_lab import SpinningChamber, bed_gravity_m_s2, incline, incline_motion
 from aosat_mj.repose import chamber_surface, surface_bins, tilt_test

@@ -30,7 +30,7 @@ LAYERS = {
     "foundation": ("constants", "errors", "limits", "budget", "rotations", "timescales", "resources", "tomlfile",
                    "keys", "designs", "records", "metrics", "table1"),
     "truth": ("orbit", "environment", "geomagnetic", "disturbances", "actuators", "orbit_environment", "sensors"),
-    "physics": ("coils", "model", "bed", "bed_spec", "state", "ledger", "loose_ledger", "health", "physics"),
+    "physics": ("physics",),
     "configuration": ("config", "flight_config", "scenario_keys"),
     "composition": ("plugins", "oracle", "flight_software", "loading"),
     "loop": ("simulator", "summary", "consistency"),

@@ -14,10 +14,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from aosat_mj import loose_ledger, reference
-from aosat_mj.ledger import group_matrix
-from aosat_mj.loose_ledger import ledger_rows
-from aosat_mj.model import parallel_axis_kgm2
+from aosat_mj import reference
+from aosat_mj.physics import loose_ledger
+from aosat_mj.physics.ledger import group_matrix
+from aosat_mj.physics.loose_ledger import ledger_rows
+from aosat_mj.physics.model import parallel_axis_kgm2
 from aosat_mj.rotations import cross_rows
 from aosat_mj.simulator import Simulator
 from tests.spin_helpers import T_RELEASE_S, spin_loose_scenario

@@ -10,9 +10,9 @@ import pytest
 from scipy.spatial.distance import pdist
 
 from aosat_mj import constants
-from aosat_mj import model as mdl
+from aosat_mj.physics import model as mdl
 from aosat_mj.actuators import ReactionWheelParams
-from aosat_mj.bed import particle_radii_m
+from aosat_mj.physics.bed import particle_radii_m
 from aosat_mj.errors import ConfigError
 
 # Paper Table 2: (mass kg, z cm); every component at x = y = 0.

@@ -10,7 +10,7 @@ import pytest
 from aosat_mj import cli
 from aosat_mj.loading import load_scenario, load_scenario_dict, scenario_from_dict
 from aosat_mj.errors import SimulationError
-from aosat_mj.health import ConservationWatch, check_step_rotation
+from aosat_mj.physics.health import ConservationWatch, check_step_rotation
 from aosat_mj.simulator import Simulator
 
 FAST_TUMBLE = "initial.omega_body_rpm=[30000,30000,30000]"
@@ -109,7 +109,7 @@ def test_a_loose_bed_tumbling_at_5_rpm_drifts_at_the_contact_steps_first_order()
 def test_an_engine_error_in_flight_stops_the_run_with_its_records(monkeypatch):
     """MuJoCo raising in mj_step (here its arena made too small for a 300-grain bed) is a run
     that stops, exit 3 with the time and MuJoCo's reason, not a traceback."""
-    from aosat_mj import bed_spec
+    from aosat_mj.physics import bed_spec
     from aosat_mj.loading import load_scenario
     from aosat_mj.simulator import Simulator
 

@@ -7,7 +7,7 @@ import pytest
 
 from aosat_mj import recording
 from aosat_mj.loading import load_scenario
-from aosat_mj.model import build_model, rerun_geometry
+from aosat_mj.physics.model import build_model, rerun_geometry
 from aosat_mj.rerun_writer import write_rrd
 from aosat_mj.simulator import Simulator
 
@@ -21,7 +21,7 @@ def test_loose_bed_conserves_momentum_and_only_dissipates():
     1 rpm. Contacts are dissipative, so the kinetic energy may only fall (to 1e-9 of
     it, rounding of the ledger's sums).
     """
-    from aosat_mj.model import LooseRegolith
+    from aosat_mj.physics.model import LooseRegolith
 
     scenario = load_scenario("tumble", ["disturbances.gravity_gradient=false", "disturbances.drag=false",
                                         "disturbances.srp=false", "initial.omega_body_rpm=[1,0,0]"],
@@ -169,7 +169,7 @@ def test_a_lumped_payload_flies_where_the_scenario_puts_it():
     # chamber corner the centre of mass moves by m p / M (closed form, to rounding)
     # and the major axis swings about z (0.2 % between Jxx and Jyy: 42 deg, as the
     # `aosat-mj info --envelope` corner does).
-    from aosat_mj.model import LumpedRegolith, mass_properties
+    from aosat_mj.physics.model import LumpedRegolith, mass_properties
 
     corner = (0.045, 0.045, 0.15)
     sim = Simulator(load_scenario("tumble", ['regolith.state="lumped"',

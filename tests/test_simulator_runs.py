@@ -13,7 +13,7 @@ import pytest
 from aosat_mj import recording
 from aosat_mj.config import MODES
 from aosat_mj.loading import load_scenario, scenario_from_dict
-from aosat_mj.model import build_model, mass_properties, rerun_geometry
+from aosat_mj.physics.model import build_model, mass_properties, rerun_geometry
 from aosat_mj.orbit import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M
 from aosat_mj.rerun_writer import write_rrd
 from aosat_mj.simulator import Simulator

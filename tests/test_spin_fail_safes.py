@@ -10,7 +10,7 @@ import pytest
 
 from aosat_mj.config import MODES
 from aosat_mj.loading import load_scenario
-from aosat_mj.model import LumpedRegolith, build_model, mass_properties
+from aosat_mj.physics.model import LumpedRegolith, build_model, mass_properties
 from spin_helpers import (
     MANAGER, REQ6_S, REST_RAD_S, SINK_LIMIT, T_SPIN_S, WHEEL_MAX_RPM, Flown, spin_cycle_holds,
     spin_loose_scenario,

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aosat_mj.model import StowedRegolith, build_model, mass_properties
+from aosat_mj.physics.model import StowedRegolith, build_model, mass_properties
 from aosat_mj.records import STEP_FIELDS as RECORD_FIELDS
 from controllers.laws import SpinGains
 from spin_helpers import (

@@ -6,7 +6,7 @@ present one interface to the control loop (``aosat_mj.simulator``): the bus's st
 external wrenches, the commands held over a control period, MuJoCo's steps and their
 health checks, and the books of momentum and energy. ``RigidPhysics.release`` turns the
 one into the other, the angular momentum kept. Nothing else indexes MjData but these
-objects and the state-setting functions (``aosat_mj.state``).
+objects and the state-setting functions (``aosat_mj.physics.state``).
 """
 
 from aosat_mj.physics.loose import LoosePhysics

@@ -8,12 +8,12 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from aosat_mj.coils import MagnetorquerCoils
+from aosat_mj.physics.coils import MagnetorquerCoils
 from aosat_mj.errors import SimulationError, one_line
-from aosat_mj.health import check_stable
-from aosat_mj.model import AosatModel
+from aosat_mj.physics.health import check_stable
+from aosat_mj.physics.model import AosatModel
 from aosat_mj.physics.options import set_physics_options
-from aosat_mj.state import free_joint_adr, set_rigid_motion
+from aosat_mj.physics.state import free_joint_adr, set_rigid_motion
 from controllers.base import ZERO3
 
 
@@ -50,7 +50,7 @@ class WorldPhysics:
 
     def set_motion(self, rot_bi: np.ndarray, omega_body_rad_s: np.ndarray, wheel_speed_rad_s: float) -> None:
         """The bus at attitude R_BI turning at omega [rad/s, B] about the system centre of mass
-        at rest at the origin, the wheel at its speed [rad/s] (``aosat_mj.state``)."""
+        at rest at the origin, the wheel at its speed [rad/s] (``aosat_mj.physics.state``)."""
         set_rigid_motion(self.model, self.data, self.aosat, rot_bi, omega_body_rad_s, wheel_speed_rad_s)
 
     def bus_state(self) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from aosat_mj.health import check_contained
-from aosat_mj.loose_ledger import LooseLedger
-from aosat_mj.model import AosatModel
+from aosat_mj.physics.health import check_contained
+from aosat_mj.physics.loose_ledger import LooseLedger
+from aosat_mj.physics.model import AosatModel
 from aosat_mj.physics.base import PhysicsSettings, WorldPhysics
 from aosat_mj.rotations import cross_rows
 from controllers.base import ZERO3

@@ -7,11 +7,11 @@ import math
 import numpy as np
 
 from aosat_mj import disturbances
-from aosat_mj.ledger import RigidLedger
-from aosat_mj.model import AosatModel
+from aosat_mj.physics.ledger import RigidLedger
+from aosat_mj.physics.model import AosatModel
 from aosat_mj.physics.base import PhysicsSettings, WorldPhysics
 from aosat_mj.physics.loose import LoosePhysics
-from aosat_mj.state import release
+from aosat_mj.physics.state import release
 from controllers.base import ZERO3
 from controllers.smallmat import mat_vec3
 
@@ -38,7 +38,7 @@ class RigidPhysics(WorldPhysics):
     settings
         What it is flown with (``PhysicsSettings``).
     ledger
-        Its mass properties (``aosat_mj.ledger.RigidLedger``).
+        Its mass properties (``aosat_mj.physics.ledger.RigidLedger``).
     """
 
     ledger_check = None  # no ledger to check against MuJoCo's subtree quantities
@@ -111,7 +111,7 @@ class RigidPhysics(WorldPhysics):
 
     def release(self, loose: AosatModel, dipole_body_am2: np.ndarray, b_eci_t: np.ndarray):
         """The loose spacecraft ``loose`` (its bed where the stowed block was), moving as this one
-        does with the angular momentum kept exactly (``aosat_mj.state.release``), its coils
+        does with the angular momentum kept exactly (``aosat_mj.physics.state.release``), its coils
         holding the dipole [A m^2, B] in the field [T, ECI] held now.
 
         Returns (the ``LoosePhysics``, how much the bus rate changed [rad/s]).

@@ -12,8 +12,8 @@ import mujoco
 import numpy as np
 
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.loose_ledger import LooseMass
-from aosat_mj.model import AosatModel, system_inertia_world
+from aosat_mj.physics.loose_ledger import LooseMass
+from aosat_mj.physics.model import AosatModel, system_inertia_world
 from aosat_mj.rotations import matrix_from_euler321, matrix_to_quat_wxyz
 from controllers.smallmat import mat_mat3, mat_vec3, norm3, solve3
 

@@ -7,7 +7,7 @@ kinetic energies are each part's motion relative to that centre [J].
 A rigid spacecraft (regolith stowed or lumped) has constant mass properties
 in body axes, so its ledger is a vectorised function of the records,
 computed after the run (``RigidLedger``). A loose bed moves: its ledger is
-computed from the recorded states (``aosat_mj.loose_ledger``).
+computed from the recorded states (``aosat_mj.physics.loose_ledger``).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.model import AosatModel, build_model, parallel_axis_kgm2
+from aosat_mj.physics.model import AosatModel, build_model, parallel_axis_kgm2
 from aosat_mj.rotations import quat_to_matrix_wxyz
 from controllers.smallmat import weighted_sum
 

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from aosat_mj.errors import SimulationError
-from aosat_mj.model import AosatModel
+from aosat_mj.physics.model import AosatModel
 from controllers.smallmat import norm3
 
 # Soft contacts let a sphere sink into a wall a little (below 1 % of a radius at the

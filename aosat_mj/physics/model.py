@@ -28,11 +28,11 @@ import numpy as np
 from aosat_mj.errors import ConfigError
 from aosat_mj import limits
 from aosat_mj.resources import default_model_path
-from aosat_mj.bed import (
+from aosat_mj.physics.bed import (
     LATTICE_CLEARANCE, Chamber, LooseRegolith, check_regolith_mass, lattice_cells, pack_particles_body_m,
     particle_masses_kg, particle_radii_m,
 )
-from aosat_mj.bed_spec import add_particles, set_wall_friction
+from aosat_mj.physics.bed_spec import add_particles, set_wall_friction
 from controllers.checks import changed_first
 from controllers.smallmat import mat_mat3, mat_vec3, sym_eig3, weighted_sum
 from controllers import elementwise
@@ -244,7 +244,7 @@ def build_model(regolith: Regolith = StowedRegolith(), model_path: str | Path | 
         raise TypeError(f"unknown regolith variant {regolith!r}")
 
     if fuse:
-        from aosat_mj.coils import POLE_BODIES
+        from aosat_mj.physics.coils import POLE_BODIES
 
         spec.compiler.fusestatic = True
         for name in POLE_BODIES:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from aosat_mj.bed import PARTICLE_CONTACT_BITS, LooseRegolith, is_chamber_wall, particle_masses_kg
+from aosat_mj.physics.bed import PARTICLE_CONTACT_BITS, LooseRegolith, is_chamber_wall, particle_masses_kg
 
 # MuJoCo's arena (contacts, constraint rows, the collision pairs) for a loose bed. Its own
 # default reserves 14 GB for 3000 grains, and cannot at 10,000. Measured in a 4 rpm tumble

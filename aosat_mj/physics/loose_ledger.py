@@ -29,8 +29,8 @@ import mujoco
 import numpy as np
 
 from aosat_mj import disturbances
-from aosat_mj.ledger import group_matrix
-from aosat_mj.model import AosatModel, parallel_axis_kgm2
+from aosat_mj.physics.ledger import group_matrix
+from aosat_mj.physics.model import AosatModel, parallel_axis_kgm2
 from aosat_mj.rotations import cross3, cross_rows, quat_to_matrix_wxyz
 from controllers.smallmat import dot3, mat_mat3, mat_vec3, matmul, norm3, sum_of_outer, weighted_sum
 
@@ -78,7 +78,7 @@ class LooseLayout:
                 and np.all(np.diff(dadr) == 6) and np.all(model.jnt_type[joints] == mujoco.mjtJoint.mjJNT_FREE)
                 and not np.any(model.body_ipos[grains])):
             raise ValueError("LooseLayout: the grains must be consecutive free bodies centred on their "
-                             "origins, as aosat_mj.bed_spec.add_particles builds them")
+                             "origins, as aosat_mj.physics.bed_spec.add_particles builds them")
         moments = model.body_inertia[grains]
         if np.ptp(moments, axis=1).max() > 1e-12 * moments.max():
             raise ValueError("LooseLayout: the grains must be spheres (isotropic inertia)")
