@@ -108,7 +108,6 @@ class Simulator:
         settings = PhysicsSettings(scenario.physics, scenario.contacts, self.wheel.max_torque_nm,
                                    self.control_period_s)
         self.physics = build_physics(aosat, settings, self.rigid_ledger)
-        self._nstep_next = self.physics.nstep
         # Rows recorded rigid, for the ledger computed after the run: None, all of them.
         self._rigid_rows = None if aosat.n_particles == 0 else 0
         # The loose bed a release event will let go, built now: compiling is not free.
@@ -159,7 +158,6 @@ class Simulator:
     def _release(self, t_s: float, i_rec: int) -> None:
         """Let the stowed block go as the loose bed, the total angular momentum kept exactly."""
         self.physics, change = self.physics.release(self._release_aosat, *self._held_dipole)
-        self._nstep_next = self.physics.nstep
         self._rigid_rows = i_rec
         self._release_log = {"t_s": t_s, "n_particles": int(self.physics.aosat.n_particles),
                              "bus_rate_change_rad_s": change, "record": i_rec}
@@ -219,7 +217,7 @@ class Simulator:
                             bar.refresh()
                         break
                     self._impulse_eci_nms += tau_ext_world * self.control_period_s
-                    log.physics_steps += self._nstep_next
+                    log.physics_steps += self.physics.nstep
                     self._physics_step(k, warnings)
                     if bar is not None and k % 1000 == 999:
                         bar.update(1000)
@@ -230,7 +228,7 @@ class Simulator:
 
     def _physics_step(self, k: int, warnings: list[str]) -> None:
         """MuJoCo's steps of one control period, then the health checks."""
-        self.physics.step(self._nstep_next, (k + 1) * self.control_period_s, warnings)
+        self.physics.step((k + 1) * self.control_period_s, warnings)
 
     def _finish(self, rec, n_written, particles, log) -> RunResult:
         """Trim the records, add the rigid ledger and the derived records, and summarise."""
@@ -301,7 +299,7 @@ class Simulator:
     def _check_health(self, k: int, last: bool) -> None:
         """The step's rotation against its limit; the books every 10 s of flight and at the end."""
         s = self._step
-        step_s = self.control_period_s / self._nstep_next
+        step_s = self.control_period_s / self.physics.nstep
         if not last and s.rate * step_s > self._max_rotation_per_step:  # the function says why
             check_step_rotation(s.t, s.rate, step_s, self._max_rotation_per_step)
         if k % self._books_every == 0 or last:
@@ -382,7 +380,7 @@ class Simulator:
     def _apply(self, s: _Step) -> None:
         """Hold the commands over the control period: coils, motor, bearing friction, step size."""
         s.rate = self._rotation_rate(s.omega_body, s.wheel_speed)
-        self._nstep_next = self.physics.plan_steps(s.rate)
+        self.physics.plan_steps(s.rate)
         self._held_dipole = (s.dipole, s.b_eci)
         s.friction = actuators.wheel_friction_torque_nm(s.wheel_speed, self.wheel)
         self.physics.hold(s.dipole, s.b_eci, s.motor, s.friction)

@@ -39,7 +39,7 @@ class Requirement:
     ``metrics`` are the summary keys it is assessed on (every one a phase's: a run that
     never flies the phase cannot be assessed on it); ``phases`` the phase of each metric
     (None: assessed wherever the metric has a value); ``rule`` the verdict in words, with
-    ``{m}`` for each metric's name; ``verdict(values)`` is met per run, from ``values``
+    ``{m}`` for a metric's name, said of each metric in turn and followed by ``rule_end``; ``verdict(values)`` is met per run, from ``values``
     (metric name to array, NaN for null; R5 also takes ``spin_target_rpm``) restricted to
     the metrics present.
     """
@@ -52,6 +52,7 @@ class Requirement:
     unit: str
     rule: str
     verdict: Callable[[Mapping[str, np.ndarray]], np.ndarray]
+    rule_end: str = ""
 
 
 def _available(values: Mapping[str, np.ndarray], like: np.ndarray) -> np.ndarray:
@@ -100,16 +101,14 @@ TABLE_1 = (
                 f"abs({{m}} - target) <= {SPIN_TOLERANCE:.0%} of target, target {{target}} (null: fail)", _spin),
     Requirement("R6", "spin and de-spin to steady state within 1 minute",
                 ("spin_settle_time_s", "despin_settle_time_s"), ("spin", "despin"), SETTLE_LIMIT_S, "s",
-                f"{{m}} <= {SETTLE_LIMIT_S:g}", _settled),
+                f"{{m}} <= {SETTLE_LIMIT_S:g}", _settled, " (null: fail)"),
 )
 BY_ID = {r.id: r for r in TABLE_1}
 
 
 def rule_text(requirement: Requirement, names: list[str], **fill: str) -> str:
     """The requirement's rule in words for the metric names given (``out.x`` in a batch)."""
-    if requirement.id == "R6":
-        return " and ".join(requirement.rule.format(m=n) for n in names) + " (null: fail)"
-    return requirement.rule.format(m=names[0], **fill)
+    return " and ".join(requirement.rule.format(m=n, **fill) for n in names) + requirement.rule_end
 
 
 def met(requirement_id: str, values: Mapping[str, float | None]) -> bool | None:

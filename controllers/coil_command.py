@@ -180,15 +180,14 @@ class CoilDriver:
 
     def clean(self, b_meas_body_t: np.ndarray) -> np.ndarray:
         """The reading less the coils' field as the software knows it ("compensate"), else as it is."""
-        if self.compensation is None or self.dipole_body_am2 is ZERO3:
-            return b_meas_body_t
-        return self.compensation.clean(b_meas_body_t, self.dipole_body_am2)
+        return self.clean_and_field(b_meas_body_t)[0]
 
-    def subtracted(self) -> np.ndarray | None:
-        """The field ``clean`` subtracts now, C_cal m [T], body axes; None when it subtracts nothing."""
+    def clean_and_field(self, b_meas_body_t: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """(``clean``'s reading, the field it subtracted: C_cal m [T], body axes, or None when it
+        subtracts nothing, the reading then returned as it is)."""
         if self.compensation is None or self.dipole_body_am2 is ZERO3:
-            return None
-        return np.array(self.compensation.field(self.dipole_body_am2))
+            return b_meas_body_t, None
+        return self.compensation.clean_and_field(b_meas_body_t, self.dipole_body_am2)
 
     def fresh(self, k: int) -> bool:
         """Whether the reading at control step k is free of the coils' field (as far as the software knows)."""

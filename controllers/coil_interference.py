@@ -61,11 +61,16 @@ class CoilFieldCompensation:
             Dipole the coils carried over the sample [A m^2] (the one
             commanded at the previous step); None: coils off.
         """
+        return self.clean_and_field(b_meas_body_t, dipole_body_am2)[0]
+
+    def clean_and_field(self, b_meas_body_t, dipole_body_am2) -> tuple[np.ndarray, np.ndarray | None]:
+        """(``clean``'s reading (a new array), the field subtracted: C_cal m [T], body axes, or None
+        with the coils off)."""
         x, y, z = xyz(b_meas_body_t)
         if dipole_body_am2 is None:
-            return np.array((x, y, z))
+            return np.array((x, y, z)), None
         cx, cy, cz = self.field(dipole_body_am2)
-        return np.array((x - cx, y - cy, z - cz))
+        return np.array((x - cx, y - cy, z - cz)), np.array((cx, cy, cz))
 
     def field(self, dipole_body_am2) -> tuple[float, float, float]:
         """C_cal m [T], body axes: the coils' field as calibrated, for a dipole m (3,) [A m^2]."""

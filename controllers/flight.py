@@ -122,9 +122,9 @@ class FlightSoftware:
     def __call__(self, readings: SensorReadings, mode: str | None = None) -> ActuatorCommand:
         coils, k = self.coils, self._step
         self._step += 1
-        b = coils.clean(readings.b_body_t)
-        if b is not readings.b_body_t:
-            readings = readings._replace(b_body_t=b, coil_field_body_t=coils.subtracted())
+        b, subtracted = coils.clean_and_field(readings.b_body_t)
+        if subtracted is not None:
+            readings = readings._replace(b_body_t=b, coil_field_body_t=subtracted)
         nav = self.navigation = self.navigator.update(readings, coils.fresh(k))
         mode = self.manager.update(nav)
         if mode == "detumble" and nav.status == AD_DIVERGED:

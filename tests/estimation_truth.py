@@ -114,6 +114,14 @@ class FilterRun:
         return np.einsum("ni,ni->n", e, np.linalg.solve(self.covariance, e[..., None])[..., 0])
 
 
+def drawn_start(rng: np.random.Generator, truth: Truth, sigma0_rad: float) -> np.ndarray:
+    """An initial estimate q_hat (wxyz) of the truth's first attitude, its error dtheta drawn with
+    ``sigma0_rad`` per axis: q_true = q_hat exp(dtheta / 2)."""
+    dtheta0 = sigma0_rad * rng.standard_normal(3)
+    q_true0 = Rotation.from_quat(np.r_[truth.q_bi[0, 1:], truth.q_bi[0, :1]])
+    return wxyz(q_true0 * Rotation.from_rotvec(-dtheta0))
+
+
 def run_mekf(seed: int, omega_body_rad_s, params, *, duration_s: float, attitude_sigma0_rad: float,
              eclipse_s=None, scale_sigma: float = 0.0, misalignment_sigma_rad: float = 0.0,
              carry_sensitivity: bool = True) -> FilterRun:
@@ -142,10 +150,7 @@ def run_mekf(seed: int, omega_body_rad_s, params, *, duration_s: float, attitude
     carried = drawn and carry_sensitivity
     p0 = np.diag([attitude_sigma0_rad ** 2] * 3 + [params.initial_bias_sigma_rad_s ** 2] * 3
                  + (prior if carried else []))
-    dtheta0 = attitude_sigma0_rad * rng.standard_normal(3)
-    q_true0 = Rotation.from_quat(np.r_[truth.q_bi[0, 1:], truth.q_bi[0, :1]])
-    q0 = wxyz(q_true0 * Rotation.from_rotvec(-dtheta0))  # q_true = q_hat exp(dtheta / 2)
-    f = MultiplicativeEKF(q0, (0.0, 0.0, 0.0), p0, params.gyro_noise_density_rad_s_rthz,
+    f = MultiplicativeEKF(drawn_start(rng, truth, attitude_sigma0_rad), (0.0, 0.0, 0.0), p0, params.gyro_noise_density_rad_s_rthz,
                           params.gyro_rate_random_walk_rad_s2_rthz, params.gyro_scale_sigma,
                           sensitivity=(0.0,) * 9 if carried else None)
     n = len(truth.t_s)

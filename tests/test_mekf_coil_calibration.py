@@ -12,11 +12,10 @@ over M), and the estimate must follow the drawn truth within its 3-sigma.
 import math
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from controllers.estimation import EstimatorParams, MultiplicativeEKF
-from estimation_truth import FIELD_T, NOMINAL_RATE_RAD_S, attitude_error_body, kinematic_truth, wxyz
+from estimation_truth import FIELD_T, NOMINAL_RATE_RAD_S, attitude_error_body, drawn_start, kinematic_truth
 
 WHITE_RAD, SUN_RAD = math.radians(1.0), math.radians(0.5)
 SIGMA, TAU_S = 0.15, 600.0  # delta: 1 sigma [-], correlation time [s] (the shipped defaults)
@@ -58,9 +57,7 @@ def _run(seed: int):
     delta = _delta(rng, n)
     mag = truth.mag_body_t + delta[:, None] * coil
     p0 = np.diag([ATTITUDE_SIGMA0_RAD ** 2] * 3 + [PARAMS.initial_bias_sigma_rad_s ** 2] * 3 + [SIGMA ** 2])
-    dtheta0 = ATTITUDE_SIGMA0_RAD * rng.standard_normal(3)
-    q_true0 = Rotation.from_quat(np.r_[truth.q_bi[0, 1:], truth.q_bi[0, :1]])
-    f = MultiplicativeEKF(wxyz(q_true0 * Rotation.from_rotvec(-dtheta0)), (0.0, 0.0, 0.0), p0,
+    f = MultiplicativeEKF(drawn_start(rng, truth, ATTITUDE_SIGMA0_RAD), (0.0, 0.0, 0.0), p0,
                           PARAMS.gyro_noise_density_rad_s_rthz, PARAMS.gyro_rate_random_walk_rad_s2_rthz,
                           coil_calibration=(SIGMA, TAU_S))
     q_est, b_est, d_est = np.empty((n, 4)), np.empty((n, 3)), np.empty(n)

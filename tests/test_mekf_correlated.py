@@ -17,7 +17,7 @@ from scipy.stats import chi2
 from controllers.estimation import EstimatorParams, MultiplicativeEKF
 from controllers.estimation.correlated import gauss_markov_decay
 from estimation_truth import (FIELD_T, NOMINAL_RATE_RAD_S, SPIN_RATE_RAD_S, attitude_error_body,
-                              kinematic_truth, wxyz)
+                              drawn_start, kinematic_truth)
 
 WHITE_RAD = math.radians(1.0)  # the field's white error
 CORRELATED_RAD, TAU_S = math.radians(3.0), 300.0  # its correlated error: 1 sigma per axis, time
@@ -95,9 +95,7 @@ def _run(seed: int, omega, carried: bool, duration_s: float = 1200.0):
     sigma_mag = WHITE_RAD if carried else math.hypot(WHITE_RAD, CORRELATED_RAD)
     p0 = np.diag([ATTITUDE_SIGMA0_RAD ** 2] * 3 + [PARAMS.initial_bias_sigma_rad_s ** 2] * 3
                  + ([CORRELATED_RAD ** 2] * 3 if carried else []))
-    dtheta0 = ATTITUDE_SIGMA0_RAD * rng.standard_normal(3)
-    q_true0 = Rotation.from_quat(np.r_[truth.q_bi[0, 1:], truth.q_bi[0, :1]])
-    f = MultiplicativeEKF(wxyz(q_true0 * Rotation.from_rotvec(-dtheta0)), (0.0, 0.0, 0.0), p0,
+    f = MultiplicativeEKF(drawn_start(rng, truth, ATTITUDE_SIGMA0_RAD), (0.0, 0.0, 0.0), p0,
                           PARAMS.gyro_noise_density_rad_s_rthz, PARAMS.gyro_rate_random_walk_rad_s2_rthz,
                           correlated_error=(CORRELATED_RAD, TAU_S) if carried else None)
     q_est, b_est, e_est = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))

@@ -76,11 +76,12 @@ class WorldPhysics:
         d.ctrl[a.wheel_actuator_id] = motor_nm
         d.qfrc_applied[a.rotor_dof_id] = friction_nm
 
-    def step(self, nstep: int, t_next_s: float, warnings: list[str]) -> None:
-        """MuJoCo's ``nstep`` steps of one control period, to ``t_next_s`` [s], then the health
-        checks: an engine error, a warning or a non-finite state ends the run."""
+    def step(self, t_next_s: float, warnings: list[str]) -> None:
+        """MuJoCo's ``nstep`` steps of one control period (the subclass's, as planned), to
+        ``t_next_s`` [s], then the health checks: an engine error, a warning or a non-finite state
+        ends the run."""
         try:
-            mujoco.mj_step(self.model, self.data, nstep)
+            mujoco.mj_step(self.model, self.data, self.nstep)
         except (ValueError, mujoco.FatalError) as exc:  # an engine error (its arena full): the run stops
             raise SimulationError(f"the simulation stopped by t = {t_next_s:.3f} s: MuJoCo {one_line(exc)}") from None
         check_stable(self.data, t_next_s, warnings)

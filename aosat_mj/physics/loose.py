@@ -38,11 +38,6 @@ class LoosePhysics(WorldPhysics):
         """The ledger's largest differences from MuJoCo's subtree quantities (``LooseLedger.check``)."""
         return self.ledger.check
 
-    @property
-    def com_body_m(self) -> np.ndarray:
-        """The system centre of mass from the bus origin [m, B], as of the last ``begin_step``."""
-        return self.mass.com_body_m
-
     def begin_step(self):
         """The bus's state (``bus_state``) and the centre of mass [m, B] where the grains are now;
         the last period's work is priced into the ledger."""
@@ -89,9 +84,9 @@ class LoosePhysics(WorldPhysics):
         [J] (None before the first loose step), the kinetic energy [J]), now."""
         return self.ledger.books()
 
-    def step(self, nstep: int, t_next_s: float, warnings: list[str]) -> None:
+    def step(self, t_next_s: float, warnings: list[str]) -> None:
         """MuJoCo's steps and their health checks; no grain may leave the chamber."""
-        super().step(nstep, t_next_s, warnings)
+        super().step(t_next_s, warnings)
         check_contained(self.grain_positions_body_m(), self.aosat, t_next_s)
 
     # ------------------------------------------------------------ grains

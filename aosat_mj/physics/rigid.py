@@ -52,11 +52,6 @@ class RigidPhysics(WorldPhysics):
         self._max_rotation = phys.adaptive_reference_rate_rad_s * phys.timestep_s  # [rad] per step
         self._max_steps = 100 * phys.steps_per_control  # a guard against a runaway rate, far above any real one
 
-    @property
-    def com_body_m(self) -> np.ndarray:
-        """The system centre of mass from the bus origin [m, B]: a constant."""
-        return self.ledger.com_body_m
-
     def begin_step(self):
         """The bus's state (``bus_state``) and the centre of mass [m, B]."""
         rot_bi, omega_body, wheel_speed, q_bi = self.bus_state()

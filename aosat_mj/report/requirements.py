@@ -79,13 +79,13 @@ def requirements(batch: Batch) -> list[Requirement]:
             return not phases[phase]
         return _null_in_every_ok_run(batch, ok, column)
 
+    target, source = _spin_target_rpm(batch)
     for row in TABLE_1:
         columns = {f"out.{m}": phase for m, phase in zip(row.metrics, row.phases) if batch.has(f"out.{m}")}
         if not columns:
             continue
         absent = [c for c, phase in columns.items() if no_phase(c, phase)]
         present = [c for c in columns if c not in absent]
-        target, source = _spin_target_rpm(batch)
         rule = rule_text(row, list(columns), gap=f"out.{UNAVAILABLE}", target=source)
         if not present:
             reqs.append(Requirement(row.id, row.title, rule, None, _no_phase_note(absent), ()))

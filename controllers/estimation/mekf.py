@@ -68,8 +68,7 @@ directions flagged as correlated (the field's), a first-order Gauss-Markov proce
 axes (``correlated.py``); and one more, last: the relative error delta of the coils' field that
 the flight software subtracts from the magnetometer (its ground calibration, and the coils'
 gain where they saturate), Gauss-Markov too, with b = b_true + delta c for the field c it
-subtracted. Their updates then take
-the textbook form in m dimensions.
+subtracted. Their updates then take the textbook form in m dimensions.
 Each update returns its normalised innovation squared y^T S^-1 y, S = H P H^T + R,
 chi-square with 2 (vector) or 3 (quaternion) degrees of freedom when consistent.
 """
