@@ -351,7 +351,9 @@ class Scenario:
         return out
 
 
-_SECTIONS = {f.name: f for f in dataclasses.fields(Scenario) if f.name != "events"}
+#: The scenario's sections by TOML table name (``[orbit]``, ``[bdot]``, ...), as dataclass
+#: fields; ``SECTIONS[name].default_factory`` is the section's class. ``events`` is a list.
+SECTIONS = {f.name: f for f in dataclasses.fields(Scenario) if f.name != "events"}
 
 
 # --------------------------------------------------------------------------
@@ -407,7 +409,12 @@ def _utc_text(path: str, moment: datetime.datetime) -> str:
     return moment.astimezone(datetime.timezone.utc).isoformat().replace("+00:00", "Z")
 
 
-def _section_from_dict(name: str, cls: type, table: Any) -> Any:
+def section_from_dict(name: str, cls: type, table: Any) -> Any:
+    """The section ``cls`` built from the TOML table ``[name]``, every value checked.
+
+    Raises ConfigError (one line naming the key, the value and what is allowed)
+    for an unknown key, a value of the wrong type or a value the section refuses.
+    """
     _require(isinstance(table, Mapping), name, table, "a table")
     defaults = cls()
     annotations = {f.name: str(f.type) for f in dataclasses.fields(cls)}
@@ -427,7 +434,8 @@ def _section_from_dict(name: str, cls: type, table: Any) -> Any:
         raise ConfigError(message if message.startswith(f"{name}.") else f"[{name}]: {message}") from None
 
 
-def _event_from_dict(i: int, table: Any) -> Event:
+def event_from_dict(i: int, table: Any) -> Event:
+    """The ``i``-th ``[[events]]`` table as an Event; ConfigError names what is wrong."""
     _require(isinstance(table, Mapping), f"events[{i}]", table, "a table")
     unknown = set(table) - {"t_s", "action", "value"}
     if unknown:

@@ -14,7 +14,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from aosat_mj.config import _SECTIONS, Scenario, _event_from_dict, _section_from_dict
+from aosat_mj.config import SECTIONS, Scenario, event_from_dict, section_from_dict
 from aosat_mj.designs import lay_under
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
@@ -53,13 +53,13 @@ def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
     for name, table in data.items():
         if name == "events":
             _require(isinstance(table, list), "events", table, "an array of tables [[events]]")
-            sections["events"] = tuple(sorted((_event_from_dict(i, e) for i, e in enumerate(table)),
+            sections["events"] = tuple(sorted((event_from_dict(i, e) for i, e in enumerate(table)),
                                               key=lambda e: e.t_s))
-        elif name in _SECTIONS:
-            sections[name] = _section_from_dict(name, _SECTIONS[name].default_factory, table)
+        elif name in SECTIONS:
+            sections[name] = section_from_dict(name, SECTIONS[name].default_factory, table)
         else:
             raise ConfigError(f"unknown section [{name}]: allowed sections are "
-                              + ", ".join(sorted([*_SECTIONS, "events"])))
+                              + ", ".join(sorted([*SECTIONS, "events"])))
     return validate_by_building(Scenario(**sections))
 
 

@@ -127,7 +127,7 @@ scenario_cases = st.tuples(st.sampled_from(BASES), field_settings(), st.booleans
 
 def test_every_field_is_enumerated():
     # The walk finds every section and its fields: a new field is fuzzed without a word here.
-    assert {s for s, _, _ in FIELDS} == set(config._SECTIONS)
+    assert {s for s, _, _ in FIELDS} == set(config.SECTIONS)
     assert len(FIELDS) > 100
 
 

@@ -157,10 +157,10 @@ def _field_default(key: str, where: str) -> Any:
                           "e.g. \"initial.omega_body_rpm\"")
     if section == "events":
         raise ConfigError(f"[{where}] key {key!r} is not allowed: events are set in the scenario file")
-    if section not in _config._SECTIONS:
+    if section not in _config.SECTIONS:
         raise ConfigError(f"unknown section [{section}] in [{where}] key {key!r}: allowed sections are "
-                          + ", ".join(sorted(_config._SECTIONS)))
-    cls = _config._SECTIONS[section].default_factory
+                          + ", ".join(sorted(_config.SECTIONS)))
+    cls = _config.SECTIONS[section].default_factory
     names = [f.name for f in dataclasses.fields(cls)]
     if name not in names:
         raise ConfigError(f"unknown key {key} in [{where}]: allowed keys of [{section}] are "
