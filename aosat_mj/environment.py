@@ -18,8 +18,6 @@ Main source: Vallado, *Fundamentals of Astrodynamics and Applications*,
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from aosat_mj.constants import (  # noqa: F401 (the field's constants, importable from here as before)
@@ -34,28 +32,10 @@ from aosat_mj.geomagnetic import (  # noqa: F401
 )
 from aosat_mj.timescales import decimal_year_from_jd, julian_date, julian_date_from_iso  # noqa: F401
 from controllers import elementwise
+# One implementation for the truth and the flight software (the sidereal angle, the shadow).
+from controllers.astrodynamics import gmst_rad, in_eclipse_cylindrical  # noqa: F401
 
-_TWO_PI = 2.0 * math.pi
-
-# ---------------------------------------------------------------- time
-
-
-def gmst_rad(jd_ut1):
-    """Greenwich mean sidereal time [rad] in [0, 2 pi).
-
-    IAU-82 formula in seconds of time, Vallado Eq. 3-47:
-    67310.54841 + (876600 h + 8640184.812866) T + 0.093104 T^2 - 6.2e-6 T^3,
-    T in Julian centuries of UT1 since J2000.0, reduced mod 86400 s.
-
-    Parameters
-    ----------
-    jd_ut1 : float or ndarray
-        Julian date, UT1 (UTC is close enough here) [day].
-    """
-    t = (np.asarray(jd_ut1, dtype=float) - JD_J2000) / 36525.0
-    seconds = (67310.54841 + (876600.0 * 3600.0 + 8640184.812866) * t
-               + 0.093104 * t * t - 6.2e-6 * elementwise.cube(t))
-    return (np.mod(seconds, SECONDS_PER_DAY) * (_TWO_PI / SECONDS_PER_DAY))[()]
+# ---------------------------------------------------------------- Earth rotation
 
 
 def rot_ecef_to_eci(theta_rad):
@@ -147,32 +127,6 @@ def sun_direction_eci(jd):
     """
     r = sun_position_eci_m(jd)
     return r / np.linalg.norm(r, axis=-1, keepdims=True)
-
-
-def in_eclipse_cylindrical(r_eci_m, s_hat_eci):
-    """Whether a point is in the Earth's cylindrical shadow.
-
-    In shadow when r.s < 0 (behind the Earth) and |r - (r.s) s| < R_E (inside
-    the cylinder of radius R_E along the Sun line); no penumbra
-    (docs/physics.md section 5).
-
-    Parameters
-    ----------
-    r_eci_m : ndarray of shape (3,) or (N, 3)
-        Position in ECI [m].
-    s_hat_eci : ndarray of shape (3,) or (N, 3)
-        Unit vector toward the Sun, ECI.
-
-    Returns
-    -------
-    bool, or ndarray of bool of shape (N,)
-    """
-    r = np.asarray(r_eci_m, dtype=float)
-    s = np.asarray(s_hat_eci, dtype=float)
-    along = np.sum(r * s, axis=-1)
-    off_axis = np.linalg.norm(r - along[..., None] * s, axis=-1)
-    shadow = (along < 0.0) & (off_axis < R_EARTH_EQ_M)
-    return bool(shadow) if shadow.ndim == 0 else shadow
 
 
 # ---------------------------------------------------------------- atmosphere

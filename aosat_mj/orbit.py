@@ -20,6 +20,8 @@ import numpy as np
 from aosat_mj.constants import (  # noqa: F401 (OMEGA_EARTH_RAD_S re-exported)
     ISS_ALTITUDE_KM, ISS_INCLINATION_DEG, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M,
 )
+from controllers.astrodynamics import omega_orbit_eci_rad_s, rot_orbit_to_eci  # noqa: F401 (one implementation)
+from controllers.astrodynamics import solve_kepler as eccentric_anomaly
 from controllers.smallmat import mat_mat3
 from controllers import elementwise
 
@@ -112,16 +114,7 @@ def solve_kepler(mean_anomaly_rad, eccentricity, tol_rad=1e-14, max_iter=50):
     if np.any(~((e >= 0.0) & (e < 1.0))):
         raise ValueError(f"eccentricity = {eccentricity!r}: must be in [0, 1)")
     m_reduced = np.mod(m, _TWO_PI)
-    # Vallado's starting guess: M + e on the way out to apoapsis, M - e after.
-    ecc_anom = np.where(m_reduced < math.pi, m_reduced + e, m_reduced - e)
-    for _ in range(max_iter):
-        step = (ecc_anom - e * np.sin(ecc_anom) - m_reduced) / (1.0 - e * np.cos(ecc_anom))
-        ecc_anom = ecc_anom - step
-        if np.all(np.abs(step) < tol_rad):
-            return (ecc_anom + (m - m_reduced))[()]
-    raise RuntimeError(
-        f"solve_kepler: no convergence to {tol_rad} rad in {max_iter} iterations"
-    )
+    return (eccentric_anomaly(m_reduced, e, tol_rad, max_iter) + (m - m_reduced))[()]
 
 
 def _rot_z(angle_rad: float) -> np.ndarray:
@@ -185,37 +178,3 @@ class TwoBodyOrbit:
         v_eci_m_s = (np.multiply.outer(-a * sin_e * e_dot, self._p_eci)
                      + np.multiply.outer(self._b_m * cos_e * e_dot, self._q_eci))
         return r_eci_m, v_eci_m_s
-
-
-def rot_orbit_to_eci(r_eci_m, v_eci_m_s):
-    """Rotation matrix from the orbit frame O to ECI.
-
-    Its columns are o1, o2, o3 in ECI (docs/physics.md section 2), so
-    ``v_eci = R @ v_orbit``.
-
-    Parameters
-    ----------
-    r_eci_m, v_eci_m_s : ndarray of shape (3,) or (N, 3)
-        Position [m] and velocity [m/s] in ECI.
-
-    Returns
-    -------
-    ndarray of shape (3, 3) or (N, 3, 3)
-    """
-    r = np.asarray(r_eci_m, dtype=float)
-    h = np.cross(r, v_eci_m_s)
-    o3 = -r / np.linalg.norm(r, axis=-1, keepdims=True)
-    o2 = -h / np.linalg.norm(h, axis=-1, keepdims=True)
-    o1 = np.cross(o2, o3)
-    return np.stack([o1, o2, o3], axis=-1)
-
-
-def omega_orbit_eci_rad_s(r_eci_m, v_eci_m_s):
-    """Angular velocity of O relative to ECI, in ECI axes [rad/s].
-
-    (r x v) / |r|^2: the rate of the radius direction, about the (fixed)
-    orbit normal. Equal to -n o2 on a circular orbit and exact on any
-    Keplerian orbit. Shape (3,) or (N, 3), like the inputs.
-    """
-    r = np.asarray(r_eci_m, dtype=float)
-    return np.cross(r, v_eci_m_s) / np.sum(r * r, axis=-1, keepdims=True)

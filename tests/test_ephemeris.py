@@ -10,8 +10,7 @@ from aosat_mj.orbit import OrbitElements, TwoBodyOrbit, omega_orbit_eci_rad_s, r
 from aosat_mj.rotations import matrix_to_quat_wxyz
 from controllers import ephemeris
 from controllers.ephemeris import (
-    MU_EARTH_M3_S2, SUN_ACCURACY_DEG, KeplerOrbit, OnboardEphemeris, gmst_rad,
-    in_eclipse_cylindrical, sun_direction_eci,
+    MU_EARTH_M3_S2, SUN_ACCURACY_DEG, KeplerOrbit, OnboardEphemeris, sun_direction_eci,
 )
 
 EPOCH_JD = environment.julian_date(2027, 1, 1, 12)
@@ -126,16 +125,12 @@ def test_upload_error_spreads_along_track_as_the_semi_major_axis_error_predicts(
 
 @pytest.mark.parametrize("name", ORBITS)
 def test_orbit_frame_and_rate_are_the_truths(name):
-    # The same definitions on the same state: rounding only (1e-14 on unit vectors).
+    # The frame and its rate are one implementation (controllers.astrodynamics, checked against
+    # closed forms in test_orbit.py). Through the onboard ephemeris with no upload error its
+    # Kepler orbit agrees to 1e-5 m in 7e6 m, so the frame to 1e-12 and the rate to 1e-12 relative.
     truth = TwoBodyOrbit(ORBITS[name])
     t = np.linspace(0.0, DAY_S, 1001)
     r, v = truth.state_eci(t)
-    np.testing.assert_allclose(ephemeris.rot_orbit_to_eci(r, v), rot_orbit_to_eci(r, v),
-                               rtol=0, atol=1e-14)
-    np.testing.assert_allclose(ephemeris.omega_orbit_eci_rad_s(r, v), omega_orbit_eci_rad_s(r, v),
-                               rtol=1e-14, atol=0)
-    # Through the onboard ephemeris with no upload error: the orbit agrees to 1e-5 m in
-    # 7e6 m, so the frame to 1e-12 and the rate to 1e-12 relative.
     rows = onboard(ORBITS[name]).at_times(t)
     rot_true = rot_orbit_to_eci(r, v)
     np.testing.assert_allclose(rows["rot_oi"], rot_true, rtol=0, atol=1e-12)
@@ -153,18 +148,10 @@ def test_quaternion_of_any_rotation_is_scipys():
                            np.diag([1.0, -1.0, -1.0])[None], np.diag([-1.0, 1.0, -1.0])[None],
                            np.diag([-1.0, -1.0, 1.0])[None], np.eye(3)[None]])
     q = ephemeris.matrix_to_quat_wxyz(rots)
-    q_ref = matrix_to_quat_wxyz(rots)
+    q_ref = Rotation.from_matrix(rots).as_quat(scalar_first=True)
     same_sign = np.where(np.sum(q * q_ref, axis=1) < 0.0, -1.0, 1.0)[:, None]  # w = 0: either sign
     np.testing.assert_allclose(q, same_sign * q_ref, rtol=0, atol=1e-15)
     assert np.all(q[:, 0] >= 0.0)
-
-
-def test_gmst_is_the_truths_iau82():
-    # The same IAU-82 polynomial: rounding of a 1e5 s sum, 1e-11 s of time, 1e-12 rad.
-    jd = np.random.default_rng(5).uniform(environment.julian_date(2025, 1, 1),
-                                          environment.julian_date(2030, 1, 1), 5000)
-    diff = np.angle(np.exp(1j * (gmst_rad(jd) - environment.gmst_rad(jd))))
-    assert np.abs(diff).max() < 1e-12
 
 
 def test_sun_is_within_its_stated_accuracy_of_the_truth_2025_to_2030():
@@ -178,15 +165,15 @@ def test_sun_is_within_its_stated_accuracy_of_the_truth_2025_to_2030():
 
 
 def test_eclipse_prediction_is_the_truths_cylinder():
-    # Same inputs: the same answer. Along a day, with the onboard Sun (within 0.001 deg
-    # of the truth's, which moves a shadow boundary by well under a second), sampled each
-    # second, the two may differ at most once per shadow entry or exit.
+    # One cylinder (controllers.astrodynamics; closed form in test_environment.py). Along a
+    # day, with the onboard Sun (within 0.001 deg of the truth's, which moves a shadow boundary
+    # by well under a second), sampled each second, the prediction and the truth may differ at
+    # most once per shadow entry or exit.
     truth = TwoBodyOrbit(CIRCULAR)
     t = np.arange(0.0, DAY_S, 1.0)
     r, _ = truth.state_eci(t)
     s_true = environment.sun_direction_eci(EPOCH_JD + t / DAY_S)
     truth_shadow = environment.in_eclipse_cylindrical(r, s_true)
-    assert np.array_equal(in_eclipse_cylindrical(r, s_true), truth_shadow)
     predicted = onboard(CIRCULAR).at_times(t)["eclipse"]
     crossings = np.count_nonzero(np.diff(truth_shadow.astype(int)))
     assert 20 <= crossings and np.count_nonzero(predicted != truth_shadow) <= crossings
