@@ -43,6 +43,7 @@ from aosat_mj.errors import require
 from aosat_mj.keys import check_fields
 from aosat_mj.limits import STAR_TRACKER_SECTIONS
 from aosat_mj.sensors.mounting import check_perfect, unit3
+from controllers.estimation.quaternion import quat_from_matrix
 
 ARCSEC_RAD = math.pi / (180.0 * 3600.0)  # [rad] one second of arc
 
@@ -123,27 +124,6 @@ def tracker_axes(boresight) -> tuple[tuple[float, ...], tuple[float, ...], tuple
     return (xx, xy, xz), (zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx), (zx, zy, zz)
 
 
-def quat_from_matrix_wxyz(rot) -> tuple[float, float, float, float]:
-    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method), on floats."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rot.tolist() if type(rot) is np.ndarray else rot
-    trace = m00 + m11 + m22
-    if trace >= max(m00, m11, m22):
-        s = 2.0 * math.sqrt(1.0 + trace)
-        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    sign = 1.0 / n if q[0] >= 0.0 else -1.0 / n
-    return tuple(sign * c for c in q)
-
-
 class StarTracker:
     """A seeded star-tracker head.
 
@@ -210,7 +190,7 @@ class StarTracker:
         earth_half = earth_angular_radius_rad + p.earth_limb_exclusion_rad
         if earth_half >= math.pi or bx * nx + by * ny + bz * nz > math.cos(earth_half):
             return None
-        q = quat_from_matrix_wxyz(rot_bi)
+        q = quat_from_matrix(rot_bi)
         if z is not None:
             q = _perturb(q, self._axes, (p.cross_boresight_sigma_rad * z[0],
                                          p.cross_boresight_sigma_rad * z[1], p.roll_sigma_rad * z[2]))
