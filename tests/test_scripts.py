@@ -193,3 +193,13 @@ def test_viewer_screenshot_draws_the_default_layout(tmp_path):
     fly(load_scenario("spin", duration_s=30.0), rrd=tmp_path / "s.rrd")
     run(str(SCRIPTS / "viewer_screenshot.py"), str(tmp_path / "s.rrd"), str(tmp_path / "s.png"), "--wait", "30")
     assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bench_forms_measures_the_forms_it_has_on_the_same_arithmetic():
+    report = json.loads(run(str(SCRIPTS / "bench_forms.py"), "--worlds", "1,4", "--repeats", "1").stdout)
+    measured = set(report["per_world_step_us"])
+    assert {"reference", "numpy"} <= measured
+    # Each form is timed only where its package is installed, and then on the shipped arithmetic.
+    assert measured | set(report["unavailable"]) == {"reference", "numpy", "numba", "jax"}
+    assert all(0 <= diff < 1e-12 for diff in report["agreement"].values())
+    assert all(v > 0 for form in report["per_world_step_us"].values() for v in form.values())
