@@ -70,6 +70,24 @@ class _Step:
                  "dipole", "tau_mtq", "motor", "friction", "torques", "tau_couple", "tau_ext_body", "rate")
 
 
+@dataclass
+class _Flight:
+    """A run in progress: its plan, the next control step and record row, and what it keeps."""
+
+    n_steps: int
+    decimation: int
+    start_mode: str
+    stop_on_mode: str | None
+    rec: dict
+    particles: object
+    log: FlightLog
+    bar: object
+    wall0: float
+    k: int = 0  # the next control step
+    i_rec: int = 0  # the next record row
+    ended: bool = False
+
+
 class Simulator:
     """AOSAT-1 in orbit, flown by ``controller``.
 
@@ -172,63 +190,103 @@ class Simulator:
         at the first control step after the mode has become that mode (e.g.
         "nominal": a de-tumble that is done). A run that goes unstable stops with
         ``result.error`` naming the time; the records up to then are kept.
+
+        The same as ``start``, then ``advance`` and ``step_physics`` in turn until
+        ``advance`` says the run has ended, then ``finish``: the steps a batch of
+        worlds (``aosat_mj.worlds``) takes for each of its worlds.
         """
+        self.start(duration_s, progress, stop_on_mode)
+        try:
+            with MujocoWarnings() as warnings:
+                while self.advance():
+                    self.step_physics(warnings)
+        finally:
+            self._close_bar()
+        return self.finish()
+
+    def start(self, duration_s: float | None = None, progress: bool = False,
+              stop_on_mode: str | None = None) -> None:
+        """Allocate the records and the flight log of a run (``run``'s parameters)."""
         if self._flown:
             raise RuntimeError("a Simulator flies once: build a new one for another run")
         self._flown = True
         duration = self.scenario.scenario.duration_s if duration_s is None else duration_s
         n_steps = max(1, round(duration / self.control_period_s))
-        stop_on_mode = stop_on_mode or self.scenario.scenario.stop_on_mode or None
         decimation = self.scenario.recording.decimation
         n_rec = (n_steps + decimation - 1) // decimation + 1
-        rec = rec_schema.allocate(n_rec)
-        particles = rec_schema.ParticleSamples(n_rec, (self._release_aosat or self.aosat).n_particles)
-        log = FlightLog(loose=self._release_aosat is not None or self._rigid_rows == 0)
-        bar = _progress_bar(n_steps) if progress else None
-        wall0 = time.perf_counter()
+        self._flight_state = _Flight(
+            n_steps=n_steps, decimation=decimation, start_mode=self.mode,
+            stop_on_mode=stop_on_mode or self.scenario.scenario.stop_on_mode or None,
+            rec=rec_schema.allocate(n_rec),
+            particles=rec_schema.ParticleSamples(n_rec, (self._release_aosat or self.aosat).n_particles),
+            log=FlightLog(loose=self._release_aosat is not None or self._rigid_rows == 0),
+            bar=_progress_bar(n_steps) if progress else None, wall0=time.perf_counter())
+
+    def advance(self) -> bool:
+        """The next control step, up to the physics: True when the physics is to fly the period
+        after it (``step_physics``), False when the run has ended (its duration, its stop mode or
+        a ``SimulationError``, which the flight log keeps)."""
+        f = self._flight_state
+        if f.ended:
+            return False
+        k, log = f.k, f.log
         try:
-            n_written = self._loop(n_steps, decimation, stop_on_mode, rec, particles, log, bar)
-        finally:
-            if bar is not None:
-                bar.close()
-        log.wall_time_s = time.perf_counter() - wall0
-        log.impulse_eci_nms = self._impulse_eci_nms
-        return self._finish(rec, n_written, particles, log)
+            last = k == f.n_steps or (f.stop_on_mode is not None and self.mode == f.stop_on_mode
+                                      and self.mode != f.start_mode)
+            recorded = k % f.decimation == 0 or last
+            tau_ext_world = self._control_step(k, f.rec, f.i_rec, recorded, apply=not last)
+            if recorded:
+                self.physics.sample_particles(f.particles, f.i_rec, last)
+                f.i_rec += 1
+            self._check_health(k, last)  # after the record: a stopped run keeps the bad state
+        except SimulationError as exc:
+            return self._end(exc)
+        if last:
+            log.ended_by = "duration" if k == f.n_steps else "stop_on_mode"
+            if f.bar is not None:  # a run stopped early fills its bar where it stopped
+                f.bar.total = f.bar.n = max(k, 1)
+                f.bar.refresh()
+            f.ended = True
+            return False
+        self._impulse_eci_nms += tau_ext_world * self.control_period_s
+        log.physics_steps += self.physics.nstep
+        return True
 
-    def _loop(self, n_steps, decimation, stop_on_mode, rec, particles, log, bar) -> int:
-        """The control steps; the number of records written. A SimulationError ends it early."""
-        start_mode = self.mode
-        i_rec = 0
-        with MujocoWarnings() as warnings:
-            try:
-                for k in range(n_steps + 1):
-                    last = k == n_steps or (stop_on_mode is not None and self.mode == stop_on_mode
-                                            and self.mode != start_mode)
-                    recorded = k % decimation == 0 or last
-                    tau_ext_world = self._control_step(k, rec, i_rec, recorded, apply=not last)
-                    if recorded:
-                        self.physics.sample_particles(particles, i_rec, last)
-                        i_rec += 1
-                    self._check_health(k, last)  # after the record: a stopped run keeps the bad state
-                    if last:
-                        log.ended_by = "duration" if k == n_steps else "stop_on_mode"
-                        if bar is not None:  # a run stopped early fills its bar where it stopped
-                            bar.total = bar.n = max(k, 1)
-                            bar.refresh()
-                        break
-                    self._impulse_eci_nms += tau_ext_world * self.control_period_s
-                    log.physics_steps += self.physics.nstep
-                    self._physics_step(k, warnings)
-                    if bar is not None and k % 1000 == 999:
-                        bar.update(1000)
-            except SimulationError as exc:
-                log.error = str(exc)
-                log.ended_by = "user_code" if isinstance(exc, UserCodeError) else "unstable"
-        return i_rec
+    def step_physics(self, warnings: list[str]) -> None:
+        """MuJoCo's steps of the period ``advance`` prepared, then the health checks; a
+        ``SimulationError`` ends the run (``advance`` then says so). ``warnings``: MuJoCo's, as
+        ``MujocoWarnings`` collects them."""
+        f = self._flight_state
+        try:
+            self.physics.step((f.k + 1) * self.control_period_s, warnings)
+        except SimulationError as exc:
+            self._end(exc)
+            return
+        if f.bar is not None and f.k % 1000 == 999:
+            f.bar.update(1000)
+        f.k += 1
 
-    def _physics_step(self, k: int, warnings: list[str]) -> None:
-        """MuJoCo's steps of one control period, then the health checks."""
-        self.physics.step((k + 1) * self.control_period_s, warnings)
+    def finish(self) -> RunResult:
+        """The records, the summary and the mode log of a run that has ended."""
+        f = self._flight_state
+        self._close_bar()
+        f.log.wall_time_s = time.perf_counter() - f.wall0
+        f.log.impulse_eci_nms = self._impulse_eci_nms
+        return self._finish(f.rec, f.i_rec, f.particles, f.log)
+
+    def _end(self, exc: SimulationError) -> bool:
+        """End the run on ``exc``, its records kept; False (for ``advance``)."""
+        f = self._flight_state
+        f.log.error = str(exc)
+        f.log.ended_by = "user_code" if isinstance(exc, UserCodeError) else "unstable"
+        f.ended = True
+        return False
+
+    def _close_bar(self) -> None:
+        f = self._flight_state
+        if f.bar is not None:
+            f.bar.close()
+            f.bar = None
 
     def _finish(self, rec, n_written, particles, log) -> RunResult:
         """Trim the records, add the rigid ledger and the derived records, and summarise."""

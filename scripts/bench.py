@@ -121,13 +121,13 @@ def _time_physics(sim: Simulator) -> list[float]:
     """Time ``sim``'s physics stage (its ``mj_step`` calls and the checks after them) as it flies:
     the returned one-element list holds the seconds so far."""
     total = [0.0]
-    step = sim._physics_step
+    step = sim.step_physics
 
-    def timed(k, warnings):
+    def timed(warnings):
         t0 = time.perf_counter()
-        step(k, warnings)
+        step(warnings)
         total[0] += time.perf_counter() - t0
-    sim._physics_step = timed
+    sim.step_physics = timed
     return total
 
 

@@ -30,7 +30,7 @@ from aosat_mj.simulator import Simulator
 from bench import loose_hold_scenario
 
 STAGES = ("_begin_step", "_sense", "_actuate", "_disturb", "_apply", "_record",
-          "_external_torque_world", "_check_health", "_physics_step")
+          "_external_torque_world", "_check_health", "step_physics")
 
 
 class _TimedFlight:
@@ -65,7 +65,8 @@ def timed_simulator(scenario) -> tuple[Simulator, dict[str, float]]:
     sim = Simulator(scenario)
     totals: dict[str, float] = defaultdict(float)
     for stage in STAGES:
-        setattr(sim, stage, _timed(getattr(sim, stage), stage.strip("_"), totals))
+        label = "physics_step" if stage == "step_physics" else stage.strip("_")
+        setattr(sim, stage, _timed(getattr(sim, stage), label, totals))
     sim.flight = _TimedFlight(sim.flight, totals)
     return sim, totals
 
@@ -110,14 +111,14 @@ def _step_another_bed(sim: Simulator, grains: int, totals: dict[str, float]) -> 
     bed = Simulator(loose_hold_scenario(grains, 2.0))
     bed.run()
     m, d, nstep = bed.model, bed.data, bed.physics.nstep
-    physics = sim._physics_step
+    physics = sim.step_physics
 
-    def step(k, warnings):
-        physics(k, warnings)
+    def step(warnings):
+        physics(warnings)
         t0 = time.perf_counter()
         mujoco.mj_step(m, d, nstep)
         totals["other_bed_physics"] += time.perf_counter() - t0
-    sim._physics_step = step
+    sim.step_physics = step
 
 
 # Calls timed by ``first_calls``: each is one call of a kind the control step makes.
