@@ -51,6 +51,7 @@ def _integer(low: int, high: int, allowed: str):
 _count = _integer(0, limits.INT_ABS_MAX, "an integer >= 0")
 _seed = _integer(0, limits.SEED_MAX, "an integer in [0, 2^63 - 1]")
 _workers = _integer(1, 4096, "an integer in [1, 4096]")
+_worlds_per_task = _integer(1, 65536, "an integer in [1, 65536]")
 
 
 def _number(text: str) -> float:
@@ -156,6 +157,11 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--run-timeout", type=_number, default=None, metavar="S",
                        help="stop a run past S seconds of wall-clock time and record it as failed (default: "
                             "600 s plus twice its simulated time)")
+    batch.add_argument("--engine", choices=("pool", "batch"), default="pool",
+                       help="pool: each run a task of its own (default); batch: tasks of many runs, their "
+                            "physics stepped as one batch of worlds (rigid runs; the same runs bit for bit)")
+    batch.add_argument("--worlds-per-task", type=_worlds_per_task, default=None, metavar="N",
+                       help="with --engine batch: runs per task (default: shared among the workers, at most 64)")
     batch.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     batch.set_defaults(func=_cmd_batch)
 
@@ -331,7 +337,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                       scheduler=args.scheduler, resume=args.resume, quick=args.quick,
                       save_records=args.save_records, save_rrd=args.save_rrd,
                       progress=not args.quiet and sys.stderr.isatty(), overrides=args.overrides,
-                      run_timeout_s=args.run_timeout)
+                      run_timeout_s=args.run_timeout, engine=args.engine, worlds_per_task=args.worlds_per_task)
     if not args.quiet:
         print(batch_line(stats))
     return 0

@@ -39,6 +39,7 @@ from aosat_mj.config import MODES, Scenario
 from aosat_mj.physics.model import rerun_geometry
 from aosat_mj.records import thinned
 from aosat_mj.simulator import RunResult, Simulator
+from aosat_mj.worlds import fly_worlds
 
 RECORDS_FORMATS = ("parquet", "npz")
 MANIFEST = "manifest.json"
@@ -92,6 +93,35 @@ def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str |
         with contextlib.suppress(OSError):
             recording.remove_temporaries(Path(out_dir), (".*.part",), older_than=started)
     return result.summary
+
+
+def fly_together(scenarios, *, records_paths=None, rrds=None, recording_names=None,
+                 nthread: int = 1) -> list:
+    """Fly ``scenarios`` as one batch of worlds (``aosat_mj.worlds``) and write each run's records
+    and Rerun recording where asked (``fly``'s ``records_path`` and ``rrd``, one per scenario, None:
+    not written); each run's summary, in order, or the exception that stopped it.
+
+    A scenario that cannot be built, or whose outputs cannot be written, is that run's exception
+    alone; the others fly and write as they would by ``fly``, bit for bit. A world's
+    ``wall_time_s`` is the batch's until that world ended: the worlds shared the wall clock.
+    """
+    n = len(scenarios)
+    records_paths, rrds, names = (list(v) if v is not None else [None] * n
+                                  for v in (records_paths, rrds, recording_names))
+    out: list = [None] * n
+    built = []
+    for i, scenario in enumerate(scenarios):
+        try:
+            built.append((i, Simulator(scenario)))
+        except Exception as exc:  # this run's failure, as fly's would be
+            out[i] = exc
+    for (i, sim), result in zip(built, fly_worlds([sim for _, sim in built], nthread)):
+        try:
+            write_outputs(sim, result, None, rrds[i], records_path=records_paths[i], recording_name=names[i])
+            out[i] = result.summary
+        except Exception as exc:
+            out[i] = exc
+    return out
 
 
 def write_outputs(sim: Simulator, result: RunResult, out_dir=None, rrd=None, *, records_path=None,

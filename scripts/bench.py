@@ -33,6 +33,12 @@ Batch runs:
     interleaved ``--batch-repeats`` times; and the per-run fixed costs:
     a worker's start and ``Simulator`` construction (model compilation).
 
+(f) the de-tumble Monte Carlo job (tumbles up to 35 rpm per axis, the default flight
+    software on its estimate, every record kept), ``--engine-worlds`` runs of
+    ``--engine-s`` seconds, on the process pool and on the batch engine (2 workers each,
+    interleaved ``--engine-repeats`` times): world-seconds simulated per wall second; and
+    one batch of them in this process, its MuJoCo calls timed apart from its Python.
+
 The figures of merit are the wall times, the real-time factor of (c) and
 the ratios (a)/(b), (c)/(d) and (e) 2 workers over 1, each pair measured in
 the same process one after the other, so that a shared, noisy machine skews
@@ -278,6 +284,70 @@ def bench_batch(repeats: int) -> dict:
             "fixed_cost": fixed_cost()}
 
 
+def detumble_sweep(worlds: int, duration_s: float) -> dict:
+    """The de-tumble Monte Carlo job, shortened: ``worlds`` runs of ``duration_s`` [s] from tumbles
+    up to 35 rpm per axis, the default flight software on its estimate, every record kept."""
+    return {"sweep": {"name": "bench-engines", "scenario": "detumble", "runs": worlds, "seed": 3,
+                      "duration_s": duration_s},
+            "set": {"recording.decimation": 1},
+            "dispersions": {"initial.omega_body_rpm": {"dist": "uniform", "low": -35.0, "high": 35.0}}}
+
+
+def physics_share(worlds: int, duration_s: float) -> dict:
+    """One batch of ``worlds`` de-tumble worlds in this process: the wall time of its MuJoCo calls
+    against the rest, per world per control step [us]."""
+    from aosat_mj.batch.sweep import load_sweep
+    from aosat_mj.physics.batched import PhysicsBatch
+    from aosat_mj.worlds import fly_worlds
+
+    sims = [Simulator(spec.scenario) for spec in load_sweep(detumble_sweep(worlds, duration_s)).runs]
+    spent = [0.0]
+    step = PhysicsBatch.step
+
+    def timed(self, ids, warnings):
+        t0 = time.perf_counter()
+        out = step(self, ids, warnings)
+        spent[0] += time.perf_counter() - t0
+        return out
+    PhysicsBatch.step = timed
+    try:
+        t0 = time.perf_counter()
+        results = fly_worlds(sims)
+        wall = time.perf_counter() - t0
+    finally:
+        PhysicsBatch.step = step
+    world_steps = sum(r.summary["n_records"] - 1 for r in results)
+    physics_us, python_us = spent[0] / world_steps * 1e6, (wall - spent[0]) / world_steps * 1e6
+    return {"worlds": worlds, "world_control_steps": world_steps, "physics_us_per_world_step": physics_us,
+            "python_us_per_world_step": python_us, "python_over_physics": python_us / physics_us}
+
+
+def bench_engines(worlds: int, duration_s: float, repeats: int, workers: int = 2) -> dict:
+    """The process pool against the batch engine on ``detumble_sweep``, interleaved ``repeats``
+    times, ``workers`` local workers each: world-seconds simulated per wall second."""
+    import tempfile
+    from pathlib import Path
+
+    from aosat_mj.batch import run_batch
+
+    sweep = detumble_sweep(worlds, duration_s)
+    rows = []
+    for _ in range(repeats):
+        row = {}
+        for engine in ("pool", "batch"):
+            with tempfile.TemporaryDirectory(prefix="aosat-mj-engines-") as tmp:
+                stats = run_batch(sweep, Path(tmp) / "out", workers=workers, progress=False, engine=engine,
+                                  log=lambda line: None)
+            row[f"{engine}_s"] = stats["execute_s"]
+            row[f"{engine}_world_s_per_s"] = worlds * duration_s / stats["execute_s"]
+        row["batch_over_pool"] = row["batch_world_s_per_s"] / row["pool_world_s_per_s"]
+        rows.append(row)
+    ratios = sorted(r["batch_over_pool"] for r in rows)
+    return {"worlds": worlds, "run_s": duration_s, "workers": workers, "repeats": rows,
+            "batch_over_pool_median": ratios[len(ratios) // 2],
+            "in_one_process": physics_share(min(worlds, 64), duration_s)}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--orbits", type=float, default=6.0, help="orbits of tumble (default 6)")
@@ -290,6 +360,10 @@ def main(argv=None) -> int:
                         help="(c), (d) pairs per bed size, their medians reported (3)")
     parser.add_argument("--batch-repeats", type=int, default=3,
                         help="interleaved 1- and 2-worker batches (3; 0 to skip)")
+    parser.add_argument("--engine-worlds", type=int, default=32,
+                        help="(f): de-tumble worlds for the pool against the batch engine (32; 0 to skip)")
+    parser.add_argument("--engine-s", type=float, default=300.0, help="(f): each world's simulated time [s] (300)")
+    parser.add_argument("--engine-repeats", type=int, default=3, help="(f): interleaved pairs (3)")
     args = parser.parse_args(argv)
     if args.loose_repeats < 1:
         parser.error(f"--loose-repeats {args.loose_repeats}: must be >= 1")
@@ -300,6 +374,8 @@ def main(argv=None) -> int:
         "loose_hold_1rpm": [bench_loose(n, args.settle, max(2.0, args.loose_s * 300 / max(n, 300)),
                                         args.loose_repeats) for n in args.particles],
         "batch": bench_batch(args.batch_repeats) if args.batch_repeats > 0 else None,
+        "engines": (bench_engines(args.engine_worlds, args.engine_s, args.engine_repeats)
+                    if args.engine_worlds > 0 else None),
     }
     print(json.dumps(report, indent=2))
     return 0

@@ -33,7 +33,7 @@ LAYERS = {
     "physics": ("physics",),
     "configuration": ("config", "flight_config", "scenario_keys"),
     "composition": ("plugins", "oracle", "flight_software", "loading"),
-    "loop": ("simulator", "summary", "consistency"),
+    "loop": ("simulator", "worlds", "summary", "consistency"),
     "outputs": ("recording", "rerun_style", "rerun_estimation", "rerun_scene", "rerun_writer"),
     "applications": ("run", "cli", "__main__", "batch", "report", "grain_lab", "repose", "detumble_limit",
                      "reference", ""),

@@ -20,7 +20,8 @@ def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
 
 def test_bench_prints_json():
     report = json.loads(run(str(SCRIPTS / "bench.py"), "--orbits", "0.002", "--particles", "20",
-                            "--settle", "1", "--loose-s", "2").stdout)
+                            "--settle", "1", "--loose-s", "2", "--engine-worlds", "2", "--engine-s", "2",
+                            "--engine-repeats", "1").stdout)
     t = report["tumble"]
     assert t["physics_steps"] == t["control_steps"] * 10
     assert t["a_simulator_wall_s"] > 0 and t["b_bare_mj_step_wall_s"] > 0
@@ -31,6 +32,10 @@ def test_bench_prints_json():
     # The physics stage is timed inside the timed run: a part of it.
     assert 0 < loose["c_physics_wall_s"] < loose["c_simulator_wall_s"]
     assert loose["ratio_c_over_own_physics"] > 1
+    engines = report["engines"]  # (f): the same worlds on both engines, and the batch's split
+    assert engines["repeats"][0]["pool_world_s_per_s"] > 0 < engines["repeats"][0]["batch_world_s_per_s"]
+    assert engines["in_one_process"]["world_control_steps"] == 2 * 20
+    assert engines["in_one_process"]["physics_us_per_world_step"] > 0
 
 
 def test_profile_step_times_every_stage_and_changes_nothing():

@@ -52,6 +52,7 @@ import concurrent.futures as cf
 import dataclasses
 import datetime
 import errno
+import math
 import os
 import sys
 import time
@@ -70,6 +71,10 @@ from aosat_mj.errors import require as _require
 from aosat_mj.plugins import code_digest
 
 _SHOW_FAILED = 10  # failed runs whose error and command are printed; the rest are in the files
+ENGINES = ("pool", "batch")
+# Runs in a task of the batch engine by default: enough worlds that their physics is one call,
+# few enough that a task stopped part-way loses little (its runs are written when it ends).
+WORLDS_PER_TASK = 64
 
 
 def default_run_timeout_s(duration_s: float) -> float:
@@ -97,24 +102,65 @@ def run_one(spec: RunSpec) -> dict:
     except BaseException as exc:  # a run's failure is data (sys.exit in user code too): record it, go on
         return run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"),
                             time.perf_counter() - t0, {})
+    return _document(spec, summary, time.perf_counter() - t0)
+
+
+def run_worlds(specs: Sequence[RunSpec]) -> list[dict]:
+    """Fly ``specs`` as one batch of worlds (``aosat_mj.run.fly_together``); their documents, in order.
+
+    Never raises for a run's sake. A run that cannot be built or written is that run's failure;
+    an error that stops the batch itself (a bug, the budget: the sum of the runs' ``timeout_s``)
+    has each run flown again alone (``run_one``), so that only its own run fails.
+    """
+    t0 = time.perf_counter()
+    try:
+        from aosat_mj.run import fly_together
+
+        with wall_clock_alarm(sum(spec.timeout_s for spec in specs), RunOverBudget):
+            outcomes = fly_together([s.scenario for s in specs], records_paths=[s.records_path for s in specs],
+                                    rrds=[s.rrd_path for s in specs],
+                                    recording_names=[f"run {s.index} seed {s.seed}" for s in specs])
+    except KeyboardInterrupt:
+        raise
+    except BaseException:
+        return [run_one(spec) for spec in specs]
+    wall_s = (time.perf_counter() - t0) / len(specs)  # the worlds shared the wall clock
+    docs = []
+    for spec, outcome in zip(specs, outcomes):
+        if isinstance(outcome, recording.OutputError):
+            docs.append(run_document(spec, "failed", one_line(outcome), wall_s, {}))
+        elif isinstance(outcome, BaseException):
+            docs.append(run_document(spec, "failed", one_line(f"{type(outcome).__name__}: {outcome}"), wall_s, {}))
+        else:
+            docs.append(_document(spec, outcome, wall_s))
+    return docs
+
+
+def _document(spec: RunSpec, summary: dict, wall_s: float) -> dict:
+    """The document of a run that flew: ok, failed (the user's code) or diverged (its ``error``)."""
     error = summary.get("error")
     status = "ok" if not error else "failed" if summary.get("ended_by") == "user_code" else "diverged"
-    return run_document(spec, status, error, time.perf_counter() - t0,
-                        flatten_summary(summary))
+    return run_document(spec, status, error, wall_s, flatten_summary(summary))
 
 
-def _execute(todo: Sequence[RunSpec], executors: Executors, on_done: Callable[[dict], None],
-             runner: Callable[[RunSpec], dict] = run_one) -> None:
-    """Run ``todo`` through the executor, calling ``on_done`` with each run's document.
+def _specs(task) -> tuple[RunSpec, ...]:
+    """The runs of an executor task: one RunSpec, or a tuple of them (a batch of worlds)."""
+    return task if isinstance(task, tuple) else (task,)
 
-    A dead worker breaks a process pool and every future in it: those runs are
-    redone one at a time on a new pool, and one that breaks that pool alone is
-    recorded as failed.
+
+def _execute(todo: Sequence, executors: Executors, on_done: Callable[[dict], None],
+             runner: Callable = run_one) -> None:
+    """Run the tasks ``todo`` through the executor, calling ``on_done`` with each run's document.
+
+    A task is a RunSpec, for ``runner`` = ``run_one``, or a tuple of them, for ``run_worlds``
+    (which returns a list of documents). A dead worker breaks a process pool and every future
+    in it: those runs are redone one at a time on a new pool, and one that breaks that pool
+    alone is recorded as failed.
     """
     queue = deque(todo)
-    suspects: deque[RunSpec] = deque()  # in flight when a worker died: redone one at a time
-    in_flight: dict[cf.Future, RunSpec] = {}
-    alone: RunSpec | None = None  # the suspect now running by itself
+    suspects: deque = deque()  # in flight when a worker died: redone one run at a time
+    in_flight: dict[cf.Future, object] = {}
+    alone = None  # the suspect now running by itself
     executor = executors.make()
     finished = False
     try:
@@ -124,31 +170,34 @@ def _execute(todo: Sequence[RunSpec], executors: Executors, on_done: Callable[[d
                 in_flight[executors.submit(executor, runner, alone)] = alone
             window = executors.window  # once a round: a Dask cluster may grow or shrink
             while alone is None and queue and len(in_flight) < window:
-                spec = queue.popleft()
-                in_flight[executors.submit(executor, runner, spec)] = spec
+                task = queue.popleft()
+                in_flight[executors.submit(executor, runner, task)] = task
             done = executors.wait(in_flight)
             broken = False
             for future in done:
-                spec = in_flight.pop(future)
+                task = in_flight.pop(future)
                 try:
-                    doc = future.result()
+                    result = future.result()
                 except cf.process.BrokenProcessPool:
                     broken = True
-                    if spec is alone:  # it died by itself: this run kills its worker
-                        on_done(run_document(spec, "failed", "the worker process running it died "
-                                              "(killed or crashed)", 0.0, {}))
+                    if task is alone:  # it died by itself: this run kills its worker
+                        on_done(run_document(_specs(task)[0], "failed", "the worker process running it died "
+                                             "(killed or crashed)", 0.0, {}))
                     else:
-                        suspects.append(spec)
+                        suspects.extend(_one_by_one(task))
                     continue
                 except Exception as exc:  # the executor's, not the run's: e.g. dask's KilledWorker
                     if isinstance(exc, cf.CancelledError):  # not by this batch: a Dask scheduler gone?
                         executors.cancelled()
-                    doc = run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"), 0.0, {})
-                on_done(doc)
-                if spec is alone:
+                    result = [run_document(spec, "failed", one_line(f"{type(exc).__name__}: {exc}"), 0.0, {})
+                              for spec in _specs(task)]
+                for doc in result if isinstance(result, list) else [result]:
+                    on_done(doc)
+                if task is alone:
                     alone = None
             if broken:  # every other future of a broken pool fails too: redo them all
-                suspects.extend(in_flight.values())
+                for task in in_flight.values():
+                    suspects.extend(_one_by_one(task))
                 in_flight.clear()
                 alone = None
                 executors.close(executor)
@@ -160,6 +209,11 @@ def _execute(todo: Sequence[RunSpec], executors: Executors, on_done: Callable[[d
         if not finished:  # interrupted: do not wait for the runs in flight
             executors.abort(executor)
         executors.close(executor)
+
+
+def _one_by_one(task) -> list:
+    """A task's runs as tasks of one run each (a batch of worlds as batches of one)."""
+    return [(spec,) for spec in task] if isinstance(task, tuple) else [task]
 
 
 # --------------------------------------------------------------------------
@@ -259,7 +313,8 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
               executor: str = "local", scheduler: str | None = None, resume: bool = False,
               quick: bool = False, save_records: bool = False, save_rrd: bool = False, progress: bool = True,
               runner: Callable[[RunSpec], dict] = run_one, log: Callable[[str], None] | None = None,
-              overrides: Sequence[str] = (), run_timeout_s: float | None = None) -> dict:
+              overrides: Sequence[str] = (), run_timeout_s: float | None = None, engine: str = "pool",
+              worlds_per_task: int | None = None) -> dict:
     """Run a sweep into folder ``out``; statistics of what was done.
 
     Everything that can be wrong with the input (the sweep, its keys and
@@ -269,7 +324,10 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
     ``log`` takes the lines about failed runs (default: stderr). ``overrides``:
     ``section.key=value`` items over the sweep's [set] (``load_sweep``). ``run_timeout_s``:
     each run's wall-clock budget [s], past which it is stopped and recorded as failed
-    (default ``default_run_timeout_s`` of its simulated time).
+    (default ``default_run_timeout_s`` of its simulated time). ``engine``: ``"pool"``, each run a
+    task of its own (``runner``), or ``"batch"``, tasks of ``worlds_per_task`` runs (default: the
+    runs shared among the workers, at most ``WORLDS_PER_TASK``) flown as batches of worlds
+    (``run_worlds``), each run bit for bit what the pool flies.
 
     Returns ``{"name", "out", "n_runs", "n_done", "n_skipped", "ok", "failed",
     "diverged", "workers", "executor", "validate_s", "execute_s", "run_wall_s"}``
@@ -280,6 +338,14 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
         raise ConfigError(f"--executor = {executor!r} is not allowed: expected 'local' or 'dask'")
     if scheduler and executor != "dask":
         raise ConfigError(f"--scheduler = {scheduler!r} is not allowed: expected --executor dask with it")
+    _require(engine in ENGINES, "--engine", engine, " or ".join(map(repr, ENGINES)))
+    _require(worlds_per_task is None or (isinstance(worlds_per_task, int) and not isinstance(worlds_per_task, bool)
+                                         and worlds_per_task >= 1), "--worlds-per-task", worlds_per_task,
+             "an integer >= 1")
+    _require(engine == "batch" or worlds_per_task is None, "--worlds-per-task", worlds_per_task,
+             "only with --engine batch")
+    _require(engine == "pool" or runner is run_one, "runner", getattr(runner, "__name__", runner),
+             "run_one with engine 'batch' (a batch flies its worlds itself)")
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     _require(isinstance(workers, int) and workers >= 1, "--workers", workers, "an integer >= 1")
@@ -325,6 +391,8 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
         runs = plan.resolved["runs"]
         todo.sort(key=lambda spec: (spec.index % runs, spec.index // runs))
         workers = executors.n_workers
+        if engine == "batch":
+            todo, runner = _tasks_of_worlds(todo, workers, worlds_per_task), run_worlds
         validate_s = time.perf_counter() - t0
         stats = _run_todo(plan, out, todo, docs, executors, runner, progress, log, redone)
     except BaseException:
@@ -334,8 +402,15 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
         if lock is not None:
             os.close(lock)  # the kernel drops the lock with it (or with the process)
     stats.update(name=plan.name, out=str(out), n_runs=len(plan.runs), n_skipped=n_skipped, workers=workers,
-                 executor=executor, validate_s=validate_s)
+                 executor=executor, engine=engine, validate_s=validate_s)
     return stats
+
+
+def _tasks_of_worlds(todo: list[RunSpec], workers: int, worlds_per_task: int | None) -> list[tuple[RunSpec, ...]]:
+    """``todo``, in its order, as batches of worlds: ``worlds_per_task`` runs each, or by default
+    the runs shared evenly among the workers, at most ``WORLDS_PER_TASK`` a task."""
+    size = worlds_per_task or min(WORLDS_PER_TASK, max(1, math.ceil(len(todo) / workers)))
+    return [tuple(todo[i:i + size]) for i in range(0, len(todo), size)]
 
 
 def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict], executors: Executors,

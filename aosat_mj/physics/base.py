@@ -57,8 +57,8 @@ class WorldPhysics:
         """After the kinematics at the current state: R_BI (3, 3) (a view, valid until the next
         step), omega_BI [rad/s, B] (3,), the wheel's speed relative to the bus [rad/s] and q_BI
         (scalar first, (4,), a view)."""
-        m, d, a = self.model, self.data, self.aosat
-        mujoco.mj_kinematics(m, d)
+        d, a = self.data, self.aosat
+        self._kinematics()
         rot_bi = d.xmat[a.bus_body_id].reshape(3, 3)
         omega_body = d.qvel[self._bus_dadr + 3:self._bus_dadr + 6].copy()
         wheel_speed = float(d.qvel[a.rotor_dof_id])
@@ -80,8 +80,16 @@ class WorldPhysics:
         """MuJoCo's ``nstep`` steps of one control period (the subclass's, as planned), to
         ``t_next_s`` [s], then the health checks: an engine error, a warning or a non-finite state
         ends the run."""
+        self._mj_step(t_next_s)
+        check_stable(self.data, t_next_s, warnings)
+
+    def _kinematics(self) -> None:
+        """The bodies' poses at the current state (a batch of worlds has computed them)."""
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def _mj_step(self, t_next_s: float) -> None:
+        """MuJoCo's steps of the period (a batch of worlds has taken them, for all its worlds)."""
         try:
             mujoco.mj_step(self.model, self.data, self.nstep)
         except (ValueError, mujoco.FatalError) as exc:  # an engine error (its arena full): the run stops
             raise SimulationError(f"the simulation stopped by t = {t_next_s:.3f} s: MuJoCo {one_line(exc)}") from None
-        check_stable(self.data, t_next_s, warnings)
