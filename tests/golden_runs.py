@@ -48,6 +48,10 @@ RUNS: dict[str, tuple[str, float, list[dict] | None, dict]] = {
     "spin": ("spin", 200.0, None, {}),
     "despin": ("despin", 200.0, None, {}),
     "spin-loose": ("spin-loose", 240.0, None, {}),
+    # The recommended design in nominal pointing: three star-tracker heads fused in the
+    # filter with the gyro's sensitivity, the field's correlated error and the coils'
+    # calibration among its states.
+    "recommended": ("knowledge", 200.0, None, {"scenario": {"design": "recommended"}}),
     # The concept of operations compressed into 300 s: the end of a de-tumble (a short
     # hold), nominal, release, spin, de-spin and back to nominal.
     "conops": ("conops", 300.0, [{"t_s": 60.0, "action": "release"},
