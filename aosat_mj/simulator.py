@@ -173,12 +173,11 @@ class Simulator:
         rot_bi, omega_body = initial_motion(self.scenario.initial, env["rot_oi"], env["omega_oi_eci_rad_s"])
         self.physics.set_motion(rot_bi, omega_body, self.scenario.initial.wheel_speed_rpm * RAD_S_PER_RPM)
 
-    def _release(self, t_s: float, i_rec: int) -> None:
+    def _release(self, i_rec: int) -> None:
         """Let the stowed block go as the loose bed, the total angular momentum kept exactly."""
         self.physics, change = self.physics.release(self._release_aosat, *self._held_dipole)
-        self._rigid_rows = i_rec
-        self._release_log = {"t_s": t_s, "n_particles": int(self.physics.aosat.n_particles),
-                             "bus_rate_change_rad_s": change, "record": i_rec}
+        self._rigid_rows = i_rec  # the release's own row is the first loose one
+        self._release_log = {"n_particles": int(self.physics.aosat.n_particles), "bus_rate_change_rad_s": change}
 
     # ---------------------------------------------------------------- the loop
 
@@ -294,7 +293,6 @@ class Simulator:
         records = {name: values[:n_written] for name, values in rec.items()}
         records.update(particles.arrays())
         # The rigid part of the run (all of it, or up to a release) has its ledger computed now.
-        release_row = self._release_log["record"] if self._release_log else None
         n_rigid = n_written if self._rigid_rows is None else self._rigid_rows
         if n_rigid:
             rigid = self.rigid_ledger.records({name: values[:n_rigid] for name, values in records.items()})
@@ -308,9 +306,8 @@ class Simulator:
         log.ledger_check = self.physics.ledger_check
         log.momentum_drift_max = self.books.max_drift
         log.energy_gain_max = self.books.energy_gain_rel if log.loose else None
-        if self._release_log is not None:
-            log.release = {**{k: v for k, v in self._release_log.items() if k != "record"},
-                           "t_s": float(records["t_s"][release_row])}
+        if self._release_log is not None:  # its time as recorded, on the control grid
+            log.release = {"t_s": float(records["t_s"][self._rigid_rows]), **self._release_log}
         summary = run_summary(self.scenario, records, log, self.environment.orbit.period_s,
                               self.control_period_s, self.rigid_ledger.rotor_axial_kgm2)
         return RunResult(records, summary, summary["mode_transitions"], log.error)
@@ -322,7 +319,7 @@ class Simulator:
             event = events[self._next_event]
             self._next_event += 1
             if event.action == "release":
-                self._release(t, i_rec)
+                self._release(i_rec)
             elif event.action == "mode":
                 self.flight.command_mode(event.value, t)
 

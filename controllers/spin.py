@@ -9,6 +9,7 @@ bed (docs/physics.md section 9).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -109,6 +110,9 @@ class SpinGains(_RateGains):
     target's omega_d^2 (0.5: see the comment above the class), and
     ``inertia_xx_kgm2`` >= 0 is the nominal J_xx of the feed-forward
     (0 switches it off). Both are ignored by "step".
+
+    ``axis_hold_per_s`` k_h > 0 adds a hold of the spin axis on the orbit normal to the
+    coils' torque (``SpinControl``); 0, the default, is the paper's law.
     """
 
     k1: float = 7e-3  # [N m s] paper, spin mode: K_1 = 7E-3 (Eq. 17, wheel)
@@ -121,11 +125,13 @@ class SpinGains(_RateGains):
     # [kg m^2] "ramp" feed-forward J_xx alpha; 0: none; None: not given, the nominal J_xx
     # the flight software knows (aosat_mj.flight_software takes it from [flight]).
     inertia_xx_kgm2: float | None = None
+    # [1/s] rate at which the coils turn the spin axis back onto the orbit normal (0: not held).
+    axis_hold_per_s: float = 0.0
 
     _section: ClassVar[str] = "spin"
     # The target's own rule joins it to the top rate (below).
     BOUNDS: ClassVar[dict[str, Bound]] = {**_RateGains.BOUNDS, "max_spin_rate_rpm": POSITIVE,
-                                          "spin_rate_rpm": NON_NEGATIVE}
+                                          "spin_rate_rpm": NON_NEGATIVE, "axis_hold_per_s": NON_NEGATIVE}
 
     def __post_init__(self):
         super().__post_init__()
@@ -135,7 +141,7 @@ class SpinGains(_RateGains):
                     f"0 or a target in [{_MIN_SPIN_RATE_RPM:g}, {self.max_spin_rate_rpm!r}] rpm "
                     "(spin.max_spin_rate_rpm: "
                     "the wheel's 0.015 N m s over J_xx 0.035 kg m^2 holds 4.09 rpm)")
-        store_floats(self, ("spin_rate_rpm", "max_spin_rate_rpm"))
+        store_floats(self, ("spin_rate_rpm", "max_spin_rate_rpm", "axis_hold_per_s"))
 
 
 class SpinControl:
@@ -206,10 +212,28 @@ class SpinControl:
     A spin rate omega_s below 1e-6 rad/s has nothing to shape: omega_ref is
     the target at once. Cost: a few more float operations than "step", no
     more arrays.
+
+    Axis hold (``axis_hold_per_s`` k_h > 0; the de-spin has none). The law above
+    controls the spin's rate, not where its axis points, and a body-fixed dipole
+    along x (the residual's) precesses the spin's momentum H about the field: at
+    5 mA m^2 in 30 uT, 1.5e-7 N m turns 3.7e-3 N m s (1 rpm) by 4 deg in 30
+    minutes. With t the orbit normal's end nearer body x (the direction of omega_OI,
+    body axes, from the estimate) and t_perp = (0, t_y, t_z) its part across x, the
+    coils are also asked for
+
+        tau_h = k_h J_xx omega_BI,x t_perp,
+
+    which turns H, and x with it, toward t: for a fast spin dx/dt = tau_h / H =
+    k_h (t - (t.x) x), so the angle theta from the normal obeys
+    d theta/dt = -k_h sin theta, tan(theta/2) = tan(theta_0/2) exp(-k_h t). A steady
+    torque tau_d across x then leaves theta = tau_d / (k_h H). Held across the field
+    only (the coil driver's projection), it acts as the field turns. It needs the
+    transverse damping (k2 > 0): feedback on the body axis of an undamped spinner
+    pumps its nutation.
     """
 
     __slots__ = ("gains", "_k1", "_k2", "_wd", "_ramp", "_ratio", "_j", "_alpha", "_ref",
-                 "_ref_rate", "_t_prev", "_dt")
+                 "_ref_rate", "_t_prev", "_dt", "_hold")
 
     def __init__(self, gains: SpinGains = SpinGains()):
         self.gains = gains
@@ -222,6 +246,14 @@ class SpinControl:
         if self._ramp and self._j is None:
             reject(gains._section, "inertia_xx_kgm2", None,
                    "the nominal J_xx >= 0 kg m^2 of the ramp's feed-forward (0: none)")
+        hold = getattr(gains, "axis_hold_per_s", 0.0)
+        if hold > 0.0 and not self._j:
+            reject(gains._section, "inertia_xx_kgm2", self._j,
+                   "the nominal J_xx > 0 kg m^2 of the axis hold's momentum (spin.axis_hold_per_s > 0)")
+        if hold > 0.0 and self._k2 == 0.0:
+            reject(gains._section, "k2", self._k2, "> 0 N m s with the axis hold (spin.axis_hold_per_s > 0): "
+                   "undamped, the hold pumps the nutation")
+        self._hold = hold * self._j if hold > 0.0 else 0.0  # [kg m^2 / s] k_h J_xx
         self.reset()
 
     @staticmethod
@@ -263,10 +295,19 @@ class SpinControl:
             return self._ramp_call(nav)
         wx, wy, wz = xyz(nav.omega_body_rad_s)
         ox, oy, oz = xyz(nav.omega_oi_body_rad_s)
-        k2 = -self._k2
-        tau_m = np.array((0.0, k2 * (wy - oy), k2 * (wz - oz)))
-        return ActuatorCommand(torque_body_nm=tau_m,
+        return ActuatorCommand(torque_body_nm=self._coils(wx, wy, wz, ox, oy, oz),
                                wheel_torque_bus_nm=-self._k1 * (wx - ox - self._wd))
+
+    def _coils(self, wx, wy, wz, ox, oy, oz) -> np.ndarray:
+        """The coils' torque [N m, B]: the transverse damping, and the axis hold where it is on."""
+        k2 = -self._k2
+        ty, tz = k2 * (wy - oy), k2 * (wz - oz)
+        if self._hold:
+            n = math.sqrt(ox * ox + oy * oy + oz * oz)
+            if n > 0.0:
+                g = self._hold * wx / (n if ox >= 0.0 else -n)  # toward the normal's nearer end
+                ty, tz = ty + g * oy, tz + g * oz
+        return np.array((0.0, ty, tz))
 
     def _ramp_call(self, nav: Navigation) -> ActuatorCommand:
         wx, wy, wz = xyz(nav.omega_body_rad_s)
@@ -300,9 +341,7 @@ class SpinControl:
         else:
             rate = alpha if left > 0.0 else -alpha
         self._ref_rate = rate
-        k2 = -self._k2
-        tau_m = np.array((0.0, k2 * (wy - oy), k2 * (wz - oz)))
-        return ActuatorCommand(torque_body_nm=tau_m,
+        return ActuatorCommand(torque_body_nm=self._coils(wx, wy, wz, ox, oy, oz),
                                wheel_torque_bus_nm=-self._k1 * (w - self._ref) + self._j * rate)
 
     def __repr__(self) -> str:

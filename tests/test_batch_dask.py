@@ -63,6 +63,20 @@ def test_dask_executor_on_a_local_cluster_matches_the_process_pool(tmp_path):
         assert a["command"] == b["command"] and same(untimed(a["summary"]), untimed(b["summary"]))
 
 
+def test_dask_tasks_of_worlds_fly_the_process_pools_runs(tmp_path):
+    # On a cluster the batch engine's task is a chunk of worlds, flown as one batch on a worker.
+    _dask()
+    sweep = {"sweep": {"scenario": "tumble", "runs": 5, "seed": 4, "duration_s": 1.0},
+             "dispersions": {"initial.omega_body_rpm": {"dist": "uniform", "low": -35.0, "high": 35.0}}}
+    stats = run_batch(sweep, tmp_path / "dask", workers=2, executor="dask", progress=False, engine="batch",
+                      worlds_per_task=2)
+    assert stats["ok"] == 5 and stats["engine"] == "batch"
+    run_batch(sweep, tmp_path / "local", workers=2, progress=False)
+    for i in range(5):
+        a, b = (json.loads((tmp_path / d / "runs" / f"run_{i:06d}.json").read_text()) for d in ("dask", "local"))
+        assert a["command"] == b["command"] and same(untimed(a["summary"]), untimed(b["summary"]))
+
+
 def _silent_port() -> tuple[socket.socket, int]:
     """A listening socket whose connections are accepted by the kernel and never answered."""
     server = socket.socket()

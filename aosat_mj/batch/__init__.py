@@ -7,7 +7,9 @@ stored with its result, so any run can be reproduced alone, bit for bit.
 - ``aosat_mj.batch.sweep``: the sweep file, its checks, and its expansion
   into runs (``load_sweep``, ``RunSpec``, the seeds);
 - ``aosat_mj.batch.execution``: flying the runs on a process pool or a Dask
-  cluster, failures and resume (``run_batch``, the worker ``run_one``);
+  cluster, failures and resume (``run_batch``);
+- ``aosat_mj.batch.runners``: what a worker runs, one run (``run_one``) or a task
+  of many as one batch of worlds (``run_worlds``, ``--engine batch``);
 - ``aosat_mj.batch.executors``: the process pool and the Dask client, with the
   scheduler watched for a silent or lost connection;
 - ``aosat_mj.batch.results``: what a batch folder holds, the run documents
@@ -16,7 +18,8 @@ stored with its result, so any run can be reproduced alone, bit for bit.
 - ``aosat_mj.batch.lifeline``: the local pool's processes die with the batch.
 """
 
-from aosat_mj.batch.execution import batch_line, run_batch, run_one
+from aosat_mj.batch.execution import batch_line, run_batch
+from aosat_mj.batch.runners import run_one
 from aosat_mj.batch.results import (STATUSES, flatten_summary, read_run, read_runs, results_table, run_name,
                                     write_results)
 from aosat_mj.batch.sweep import (RunSpec, Sweep, builtin_sweeps, canonical_json, load_sweep, run_seed,
