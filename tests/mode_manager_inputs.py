@@ -23,7 +23,7 @@ def new_manager(params=None, initial_mode="detumble", *, spin_rate_rpm=1.0,
 
 
 def reading(t, omega=(0.0, 0.0, 0.0), *, wheel=0.0, b=B_BODY_T, sun=SUN_BODY, sun_valid=True,
-            omega_oi=(0.0, 0.0, 0.0), status=AD_FINE):
+            omega_oi=(0.0, 0.0, 0.0), status=AD_FINE, sigma3=(0.0, 0.0, 0.0)):
     """Navigation at t with the given rate (omega_BI) [rad/s] and wheel speed [rad/s]."""
     def arr(v):
         return None if v is None else np.array(v, dtype=float)
@@ -32,7 +32,7 @@ def reading(t, omega=(0.0, 0.0, 0.0), *, wheel=0.0, b=B_BODY_T, sun=SUN_BODY, su
     return Navigation(t_s=t, omega_body_rad_s=arr(omega), b_body_t=arr(b), sun_body=arr(sun),
                       sun_valid=sun_valid, wheel_speed_rad_s=wheel, q_bo_wxyz=unit,
                       omega_oi_body_rad_s=arr(omega_oi), q_bi_wxyz=unit, bias_rad_s=np.zeros(3),
-                      attitude_sigma3_rad=np.zeros(3), bias_sigma3_rad_s=np.zeros(3), status=status)
+                      attitude_sigma3_rad=arr(sigma3), bias_sigma3_rad_s=np.zeros(3), status=status)
 
 
 def run(manager, t_start, t_end, profile, dt=DT_S):

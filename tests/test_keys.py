@@ -172,6 +172,7 @@ TIME_KEYS = {
     "bdot.max_sample_gap_s": "threshold",
     "mode_manager.detumble_hold_s": "threshold",
     "mode_manager.despin_hold_s": "threshold",
+    "mode_manager.handover_wait_s": "threshold",
     "mode_manager.spin_max_duration_s": "threshold",
     "mode_manager.spin_settle_grace_s": "threshold",
     "mode_manager.coning_hold_s": "threshold",

@@ -361,3 +361,23 @@ def test_coning_and_divergence_are_relative_to_the_spin_target_given():
     manager.command("spin", 0.0)
     t = run(manager, 0.1, 300.0, lambda t: {"omega": (2 * RPM, 0.06, 0.0)})
     assert t == pytest.approx(61.0, abs=T_TOL_S) and "coning" in manager.transitions[-1]["reason"]
+
+
+@pytest.mark.parametrize("known_from_s, handover_s", [
+    (None, 600.0),  # not asked for: the rates alone, as the paper
+    (800.0, 800.0),  # asked for: the first step the 3-sigma is below the limit, past the hold
+    (2000.0, 900.0),  # not there within the wait: on at the hold plus handover_wait_s
+])
+def test_the_handover_waits_for_the_attitude_knowledge_where_asked(known_from_s, handover_s):
+    params = None if known_from_s is None else ModeManagerParams(handover_sigma3_rad=1e-3, handover_wait_s=300.0)
+    manager = new_manager(params)
+    at_rest_from = 0.0 if known_from_s is None else known_from_s
+
+    def profile(t):  # at rest from t = 0; the 3-sigma 5 mrad until known_from_s, then 0.2 mrad
+        return {"sigma3": (2e-4, 2e-4, 2e-4) if t >= at_rest_from else (5e-3, 2e-4, 2e-4)}
+
+    assert run(manager, 0.0, 2500.0, profile) == pytest.approx(handover_s)
+    assert manager.mode == "nominal"
+    reason = manager.transitions[-1]["reason"]
+    assert ("attitude 3-sigma" in reason) == (known_from_s is not None)
+    assert ("after waiting 300 s" in reason) == (known_from_s == 2000.0)

@@ -166,11 +166,11 @@ class ModeManager:
             return self._mode
         if mode == "detumble":
             self._check_rest(t, w, o, self.params.detumble_exit_rate_rad_s,
-                             self.params.detumble_hold_s)
+                             self.params.detumble_hold_s, nav.attitude_sigma3_rad)
         elif mode == "spin":
             self._update_spin(t, w, o, wheel)
         elif mode == "despin":
-            self._update_despin(t, w, o, wheel)
+            self._update_despin(t, w, o, wheel, nav.attitude_sigma3_rad)
         return self._mode
 
     @staticmethod
@@ -191,8 +191,9 @@ class ModeManager:
         self._mode = mode
         self._reset_mode_state(t)
 
-    def _check_rest(self, t, w, o, threshold, hold_s) -> None:
-        """detumble or despin -> nominal once |omega_BO| < threshold for hold_s."""
+    def _check_rest(self, t, w, o, threshold, hold_s, sigma3) -> None:
+        """detumble or despin -> nominal once |omega_BO| < threshold for hold_s, and the attitude
+        known to ``handover_sigma3_rad`` (3-sigma ``sigma3`` [rad], B) where that is asked for."""
         x, y, z = w[0] - o[0], w[1] - o[1], w[2] - o[2]
         rate = math.sqrt(x * x + y * y + z * z)
         if rate >= threshold:
@@ -204,8 +205,24 @@ class ModeManager:
         elif rate > self._hold_max:
             self._hold_max = rate
         if t - self._hold_since >= hold_s - T_TOL_S:
+            known = self._knowledge(t, t - self._hold_since - hold_s, sigma3)
+            if known is None:
+                return
             self._enter("nominal", t, f"rate {self._hold_max:.3g} rad/s below {threshold:g} rad/s "
-                                      f"for {t - self._hold_since:.0f} s")
+                                      f"for {t - self._hold_since:.0f} s" + known)
+
+    def _knowledge(self, t: float, waited_s: float, sigma3) -> str | None:
+        """What the hand-over's reason adds about the attitude knowledge ('' where it is not asked
+        for), or None while the hand-over is to wait for it."""
+        limit = self.params.handover_sigma3_rad
+        if limit is None:
+            return ""
+        worst = math.inf if sigma3 is None else max(float(v) for v in sigma3)
+        if worst <= limit:
+            return f", attitude 3-sigma {worst:.2g} rad"
+        if waited_s >= self.params.handover_wait_s - T_TOL_S:
+            return f", attitude 3-sigma {worst:.2g} rad after waiting {waited_s:.0f} s for {limit:g} rad"
+        return None
 
     def _update_spin(self, t, w, o, wheel) -> None:
         p = self.params
@@ -217,9 +234,9 @@ class ModeManager:
             self._enter("despin", t, f"timer: spin for {t - self._t_entry:.0f} s "
                                      f"(spin_max_duration_s = {p.spin_max_duration_s:g} s)")
 
-    def _update_despin(self, t, w, o, wheel) -> None:
+    def _update_despin(self, t, w, o, wheel, sigma3) -> None:
         reason = self.fail_safes.despin(t, w[0] - o[0], w[1] - o[1], w[2] - o[2], wheel)
         if reason:
             self._enter("safe", t, reason)
             return
-        self._check_rest(t, w, o, self.params.despin_exit_rate_rad_s, self.params.despin_hold_s)
+        self._check_rest(t, w, o, self.params.despin_exit_rate_rad_s, self.params.despin_hold_s, sigma3)

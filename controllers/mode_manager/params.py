@@ -51,6 +51,15 @@ class ModeManagerParams:
     # and the whole de-spin still fits Table 1 req. 6's minute.
     despin_hold_s: float = 30.0
 
+    # --- knowledge at the hand-over to nominal (off by default: the paper hands over on the rates)
+    # [rad] de-tumble or de-spin -> nominal also waits until every axis's attitude 3-sigma is
+    # below this; None: it does not. A de-tumble's slow drift can leave every star-tracker head
+    # blind for minutes, and pointing that starts then starts on an estimate drifted as long.
+    handover_sigma3_rad: float | None = None
+    # [s] the longest the hand-over waits for that knowledge past the rate hold, then goes on.
+    # 1800 s: about a third of an orbit, in which a head's Sun or Earth exclusion has moved on.
+    handover_wait_s: float = 1800.0
+
     # --- spin (the target omega_d about body +x is the spin law's: ModeManager's argument)
     # [s] spin -> despin after this long in spin, reason "timer"; None: no
     # timer (the paper's experiments last 1-3 h: 3600-10800 s).
@@ -110,6 +119,8 @@ class ModeManagerParams:
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "detumble_exit_rate_rad_s": POSITIVE, "detumble_hold_s": NON_NEGATIVE,
         "despin_exit_rate_rad_s": POSITIVE, "despin_hold_s": NON_NEGATIVE,
+        "handover_sigma3_rad": Bound(0.0, None, low_open=True, why="none: the rates alone"),
+        "handover_wait_s": NON_NEGATIVE,
         "spin_max_duration_s": Bound(0.0, None, low_open=True, why="none: no timer"),
         "spin_settle_grace_s": NON_NEGATIVE,
         "wheel_speed_limit_fraction": Bound(0.0, 1.0, low_open=True, why="of the wheel's top speed"),
