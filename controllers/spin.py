@@ -229,7 +229,9 @@ class SpinControl:
     torque tau_d across x then leaves theta = tau_d / (k_h H). Held across the field
     only (the coil driver's projection), it acts as the field turns. It needs the
     transverse damping (k2 > 0): feedback on the body axis of an undamped spinner
-    pumps its nutation.
+    pumps its nutation. With a loose regolith bed it has been seen to do so even
+    damped: in the mission's spin at k_h = 1/300 s the coning grew from 0.5 to 5 deg in
+    300 s (docs/mission.md); it is meant for the stowed spacecraft until that is solved.
     """
 
     __slots__ = ("gains", "_k1", "_k2", "_wd", "_ramp", "_ratio", "_j", "_alpha", "_ref",
