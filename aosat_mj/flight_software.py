@@ -97,6 +97,8 @@ def flight_gains(scenario: Scenario) -> dict:
         pointing = dataclasses.replace(pointing, wheel_inertia_kgm2=f.wheel_inertia_kgm2)
     if spin.inertia_xx_kgm2 is None:
         spin = dataclasses.replace(spin, inertia_xx_kgm2=f.j_xx_kgm2)
+    if spin.axis_hold_inertia_kgm2 is None:
+        spin = dataclasses.replace(spin, axis_hold_inertia_kgm2=(f.j_xx_kgm2, f.j_yy_kgm2, f.j_min_kgm2))
     if despin.inertia_xx_kgm2 is None:
         despin = dataclasses.replace(despin, inertia_xx_kgm2=f.j_xx_kgm2)
     return {"detumble": scenario.detumble, "bdot": bdot, "bdot_bang_bang": bang, "momentum": momentum,

@@ -127,6 +127,9 @@ class SpinGains(_RateGains):
     inertia_xx_kgm2: float | None = None
     # [1/s] rate at which the coils turn the spin axis back onto the orbit normal (0: not held).
     axis_hold_per_s: float = 0.0
+    # [kg m^2] the principal moments about body x, y, z the hold's momentum H = J omega assumes;
+    # None: not given, the flight software's (aosat_mj.flight_software takes them from [flight]).
+    axis_hold_inertia_kgm2: tuple[float, float, float] | None = None
 
     _section: ClassVar[str] = "spin"
     # The target's own rule joins it to the top rate (below).
@@ -135,6 +138,11 @@ class SpinGains(_RateGains):
 
     def __post_init__(self):
         super().__post_init__()
+        j = self.axis_hold_inertia_kgm2
+        if j is not None:
+            if not (isinstance(j, (tuple, list)) and len(j) == 3 and all(is_real(v) and v > 0.0 for v in j)):
+                reject(self._section, "axis_hold_inertia_kgm2", j, "three principal moments > 0 kg m^2 (finite)")
+            object.__setattr__(self, "axis_hold_inertia_kgm2", tuple(float(v) for v in j))
         s = self.spin_rate_rpm
         if not (is_real(s) and (s == 0.0 or _MIN_SPIN_RATE_RPM <= s <= self.max_spin_rate_rpm)):
             reject(self._section, "spin_rate_rpm", s,
@@ -217,21 +225,22 @@ class SpinControl:
     controls the spin's rate, not where its axis points, and a body-fixed dipole
     along x (the residual's) precesses the spin's momentum H about the field: at
     5 mA m^2 in 30 uT, 1.5e-7 N m turns 3.7e-3 N m s (1 rpm) by 4 deg in 30
-    minutes. With t the orbit normal's end nearer body x (the direction of omega_OI,
-    body axes, from the estimate) and t_perp = (0, t_y, t_z) its part across x, the
-    coils are also asked for
+    minutes. With H = J omega_BI (``axis_hold_inertia_kgm2``), h = H / |H|, t the orbit
+    normal's end nearer h (the direction of omega_OI, body axes, from the estimate)
+    and t_perp = t - (t.h) h its part across h, the coils are also asked for
 
-        tau_h = k_h J_xx omega_BI,x t_perp,
+        tau_h = k_h |H| t_perp,
 
-    which turns H, and x with it, toward t: for a fast spin dx/dt = tau_h / H =
-    k_h (t - (t.x) x), so the angle theta from the normal obeys
-    d theta/dt = -k_h sin theta, tan(theta/2) = tan(theta_0/2) exp(-k_h t). A steady
-    torque tau_d across x then leaves theta = tau_d / (k_h H). Held across the field
-    only (the coil driver's projection), it acts as the field turns. It needs the
-    transverse damping (k2 > 0): feedback on the body axis of an undamped spinner
-    pumps its nutation. With a loose regolith bed it has been seen to do so even
-    damped: in the mission's spin at k_h = 1/300 s the coning grew from 0.5 to 5 deg in
-    300 s (docs/mission.md); it is meant for the stowed spacecraft until that is solved.
+    which turns H toward t: dh/dt = k_h (t - (t.h) h), so the angle theta between H
+    and the normal obeys d theta/dt = -k_h sin theta, tan(theta/2) = tan(theta_0/2)
+    exp(-k_h t). Acting on H, not on the body axis, it leaves the nutation of x about
+    H to the damping. A steady torque tau_d across H then leaves theta = tau_d /
+    (k_h |H|). Held across the field only (the coil driver's projection), it acts as
+    the field turns. It needs the transverse damping (k2 > 0). With a loose regolith
+    bed it has been seen to destabilise the spin (docs/mission.md): the bed tilts the
+    major axis 8-10 deg off body x (J_xx and J_yy differ by 0.3 %), and holding the spin
+    away from it grew the coning from 0.5 to 4 deg; it is meant for the stowed
+    spacecraft until that is solved.
     """
 
     __slots__ = ("gains", "_k1", "_k2", "_wd", "_ramp", "_ratio", "_j", "_alpha", "_ref",
@@ -249,13 +258,16 @@ class SpinControl:
             reject(gains._section, "inertia_xx_kgm2", None,
                    "the nominal J_xx >= 0 kg m^2 of the ramp's feed-forward (0: none)")
         hold = getattr(gains, "axis_hold_per_s", 0.0)
-        if hold > 0.0 and not self._j:
-            reject(gains._section, "inertia_xx_kgm2", self._j,
-                   "the nominal J_xx > 0 kg m^2 of the axis hold's momentum (spin.axis_hold_per_s > 0)")
-        if hold > 0.0 and self._k2 == 0.0:
-            reject(gains._section, "k2", self._k2, "> 0 N m s with the axis hold (spin.axis_hold_per_s > 0): "
-                   "undamped, the hold pumps the nutation")
-        self._hold = hold * self._j if hold > 0.0 else 0.0  # [kg m^2 / s] k_h J_xx
+        self._hold = None  # (k_h [1/s], J (3,) [kg m^2]) where the axis is held
+        if hold > 0.0:
+            j = gains.axis_hold_inertia_kgm2
+            if j is None:
+                reject(gains._section, "axis_hold_inertia_kgm2", None,
+                       "three principal moments > 0 kg m^2 (the axis hold's H = J omega)")
+            if self._k2 == 0.0:
+                reject(gains._section, "k2", self._k2, "> 0 N m s with the axis hold (spin.axis_hold_per_s > 0): "
+                       "undamped, the spin's nutation is left to grow")
+            self._hold = (hold, j)
         self.reset()
 
     @staticmethod
@@ -303,13 +315,21 @@ class SpinControl:
     def _coils(self, wx, wy, wz, ox, oy, oz) -> np.ndarray:
         """The coils' torque [N m, B]: the transverse damping, and the axis hold where it is on."""
         k2 = -self._k2
-        ty, tz = k2 * (wy - oy), k2 * (wz - oz)
-        if self._hold:
+        tx, ty, tz = 0.0, k2 * (wy - oy), k2 * (wz - oz)
+        if self._hold is not None:
+            k, (jx, jy, jz) = self._hold
+            hx, hy, hz = jx * wx, jy * wy, jz * wz
+            h = math.sqrt(hx * hx + hy * hy + hz * hz)
             n = math.sqrt(ox * ox + oy * oy + oz * oz)
-            if n > 0.0:
-                g = self._hold * wx / (n if ox >= 0.0 else -n)  # toward the normal's nearer end
-                ty, tz = ty + g * oy, tz + g * oz
-        return np.array((0.0, ty, tz))
+            if h > 0.0 and n > 0.0:
+                c = (ox * hx + oy * hy + oz * hz) / (n * h)  # cos of the angle from H to omega_OI
+                s = 1.0 / n if c >= 0.0 else -1.0 / n  # t: the normal's end nearer H
+                c = abs(c)
+                # k |H| (t - (t.h) h), with t.h = |c|
+                tx += k * (h * s * ox - c * hx)
+                ty += k * (h * s * oy - c * hy)
+                tz += k * (h * s * oz - c * hz)
+        return np.array((tx, ty, tz))
 
     def _ramp_call(self, nav: Navigation) -> ActuatorCommand:
         wx, wy, wz = xyz(nav.omega_body_rad_s)

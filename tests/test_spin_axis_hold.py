@@ -21,17 +21,18 @@ NORMAL = np.array([0.0, 0.0, 1.0])  # the orbit normal, inertial
 N_ORBIT = 1.13e-3  # [rad/s] the orbit rate about it
 
 
-def _tilt_deg(q_xyzw) -> float:
-    x_inertial = Rotation.from_quat(q_xyzw).apply([1.0, 0.0, 0.0])
-    return math.degrees(math.acos(np.clip(x_inertial @ NORMAL, -1.0, 1.0)))
+def _tilt_deg(q_xyzw, omega_body) -> float:
+    """The angle of the angular momentum H = J omega from the orbit normal [deg]."""
+    h = Rotation.from_quat(q_xyzw).apply(J @ omega_body)
+    return math.degrees(math.acos(np.clip(h @ NORMAL / np.linalg.norm(h), -1.0, 1.0)))
 
 
 def test_the_hold_turns_the_axis_onto_the_normal_as_tan_half_angle_decays():
-    # Torque-free but for the law's coil torques, applied as asked (no field projection): for a
-    # fast spin d theta/dt = -k_h sin theta, so tan(theta/2) falls as exp(-k_h t). k_h / omega
-    # = 0.1 here and the transverse damping (k2) holds the nutation down: the angle follows the
-    # closed form to 1.8 %, held to 3 % over three time constants.
-    law = SpinControl(SpinGains(inertia_xx_kgm2=J[0, 0], axis_hold_per_s=K_HOLD))
+    # Torque-free but for the law's coil torques, applied as asked (no field projection): the
+    # momentum's angle from the normal obeys d theta/dt = -k_h sin theta, so tan(theta/2) falls as
+    # exp(-k_h t). The damping (k2) acts on H too, at k2 / J_xx of the transverse rates: the
+    # angle follows the closed form to 2.5 %, held to 3 % over three time constants.
+    law = SpinControl(SpinGains(axis_hold_inertia_kgm2=tuple(np.diag(J)), axis_hold_per_s=K_HOLD))
     theta0 = math.radians(10.0)
     q0 = Rotation.from_rotvec([0.0, -(math.pi / 2 - theta0), 0.0])  # body x 10 deg from the normal
 
@@ -49,19 +50,19 @@ def test_the_hold_turns_the_axis_onto_the_normal_as_tan_half_angle_decays():
     t = np.array([0.0, 100.0, 200.0, 300.0])
     sol = solve_ivp(rhs, (0.0, t[-1]), np.concatenate([q0.as_quat(), [SPIN, 0.0, 0.0]]), t_eval=t,
                     method="DOP853", rtol=1e-10, atol=1e-12)
-    measured = [_tilt_deg(sol.y[:4, i] / np.linalg.norm(sol.y[:4, i])) for i in range(len(t))]
+    measured = [_tilt_deg(sol.y[:4, i] / np.linalg.norm(sol.y[:4, i]), sol.y[4:, i]) for i in range(len(t))]
     closed = [math.degrees(2.0 * math.atan(math.tan(theta0 / 2.0) * math.exp(-K_HOLD * ti))) for ti in t]
     np.testing.assert_allclose(measured, closed, rtol=0.03)
     assert measured[-1] < 0.6  # 10 deg to half a degree in 300 s
 
 
 def test_no_hold_without_the_momentum_it_acts_on_nor_the_damping_it_needs():
-    with pytest.raises(ValueError, match=r"spin.inertia_xx_kgm2 = 0.0 is not allowed"):
-        SpinControl(SpinGains(inertia_xx_kgm2=0.0, axis_hold_per_s=0.01))
-    # Undamped, feedback on the body axis pumps the nutation: 10 deg went to 3.3 and back to 9.9
-    # in 300 s in the closed-form test above with k2 = 0.
+    with pytest.raises(ValueError, match=r"spin.axis_hold_inertia_kgm2 = None is not allowed"):
+        SpinControl(SpinGains(axis_hold_per_s=0.01))
+    with pytest.raises(ValueError, match=r"spin.axis_hold_inertia_kgm2 = \(0.035, 0.0\) is not allowed"):
+        SpinGains(axis_hold_inertia_kgm2=(0.035, 0.0))
     with pytest.raises(ValueError, match=r"spin.k2 = 0.0 is not allowed"):
-        SpinControl(SpinGains(k2=0.0, inertia_xx_kgm2=0.035, axis_hold_per_s=0.01))
+        SpinControl(SpinGains(k2=0.0, axis_hold_inertia_kgm2=(0.035, 0.035, 0.006), axis_hold_per_s=0.01))
     with pytest.raises(ValueError, match=r"spin.axis_hold_per_s = -0.01 is not allowed"):
         SpinGains(axis_hold_per_s=-0.01)
 
@@ -87,7 +88,7 @@ def test_the_hold_keeps_the_spin_axis_on_the_orbit_normal_in_flight():
     # The whole loop (estimate, coil driver, field projection, every disturbance): from nominal
     # pointing, x on the normal, the spin-up and 30 minutes of spin leave the axis 19.9 deg off the
     # normal without the hold (the residual dipole's precession alone is about 4 deg: 1.5e-7 N m
-    # on 3.7e-3 N m s), and 0.15 deg with it at 1/300 s (tau_d / (k_h H) is 0.7 deg for the
-    # dipole alone). The bounds are a factor 4 and 6 from what was measured.
+    # on 3.7e-3 N m s), and 0.10 deg with it at 1/300 s (tau_d / (k_h H) is 0.7 deg for the
+    # dipole alone). The bounds are a factor 4 and 10 from what was measured.
     assert _spin_tilt_deg(0.0) > 5.0
     assert _spin_tilt_deg(1.0 / 300.0) < 1.0
