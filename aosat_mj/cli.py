@@ -19,7 +19,7 @@ import numpy as np
 
 from aosat_mj import limits
 from aosat_mj.errors import ConfigError, SimulationError, one_line
-from aosat_mj.recording import OutputError
+from aosat_mj.outputs.recording import OutputError
 
 EXIT_BAD_INPUT = 2
 EXIT_UNSTABLE = 3
@@ -304,7 +304,7 @@ def _info_text(r: dict) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from aosat_mj import recording
+    from aosat_mj.outputs import recording
     from aosat_mj.loading import load_scenario
     from aosat_mj.run import fly
 

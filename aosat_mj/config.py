@@ -39,12 +39,12 @@ from typing import Any, Mapping
 import numpy as np
 
 from aosat_mj import constants, limits
-from aosat_mj.actuators import ReactionWheelParams
+from aosat_mj.truth.actuators import ReactionWheelParams
 from aosat_mj.physics.bed import LooseRegolith
 from aosat_mj.errors import ConfigError
 from aosat_mj.errors import require as _require
 from aosat_mj.flight_config import ControllerSection, FlightSection
-from aosat_mj.geomagnetic import FieldParams
+from aosat_mj.truth.geomagnetic import FieldParams
 from aosat_mj.keys import check_fields
 from aosat_mj.sensors import (
     GyroParams, MagnetometerParams, SecondStarTrackerParams, StarTrackerParams, SunSensorParams, ThirdStarTrackerParams,
@@ -239,7 +239,7 @@ class DisturbancesSection:
     drag: bool = True
     srp: bool = True
     drag_cd: float = 2.2  # [-] free-molecular flat plate
-    srp_specular: float = 0.08  # [-] cover-glassed solar cells (aosat_mj.disturbances)
+    srp_specular: float = 0.08  # [-] cover-glassed solar cells (aosat_mj.truth.disturbances)
     srp_diffuse: float = 0.02  # [-]
     residual_dipole_am2: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [A m^2] body axes
 

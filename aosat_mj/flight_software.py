@@ -25,12 +25,12 @@ from controllers.estimation import AttitudeDetermination
 from controllers.navigation import OnboardNavigator
 from controllers.bdot import bdot_gain_avanzini
 from controllers.momentum import MomentumGains, momentum_gain_per_s
-from aosat_mj.environment import decimal_year_from_jd, julian_date_from_iso
-from aosat_mj.geomagnetic import igrf14_coefficients
+from aosat_mj.truth.environment import decimal_year_from_jd, julian_date_from_iso
+from aosat_mj.truth.geomagnetic import igrf14_coefficients
 from aosat_mj.oracle import TruthNavigator
 from aosat_mj.plugins import build_user_controller, build_user_law
-from aosat_mj.orbit import TwoBodyOrbit, mean_motion_rad_s
-from aosat_mj.orbit_environment import orbit_elements
+from aosat_mj.truth.orbit import TwoBodyOrbit, mean_motion_rad_s
+from aosat_mj.truth.orbit_environment import orbit_elements
 from controllers.flight import FlightSoftware, Navigator, as_flight_software
 from controllers.laws import DETUMBLE_LAWS, NOMINAL_LAWS, ModeController, gains_section, make_law
 from controllers.mode_manager import ModeManager

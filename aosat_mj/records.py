@@ -8,8 +8,8 @@ Three kinds of field:
 - **particle** fields sample the loose bed at their own, sparser records
   (``particles_record_index``).
 
-The Parquet and npz writers (``aosat_mj.recording``) and the Rerun writer
-(``aosat_mj.rerun_writer``) read names, shapes and components from here.
+The Parquet and npz writers (``aosat_mj.outputs.recording``) and the Rerun writer
+(``aosat_mj.outputs.rerun_writer``) read names, shapes and components from here.
 Frames: ``_eci`` is ECI, ``_body`` the bus axes B; quaternions are scalar
 first (``_wxyz``); ``q_bi`` turns body vectors into ECI.
 """

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from aosat_mj.constants import MU_EARTH_M3_S2
-from aosat_mj.disturbances import tidal_forces_n
+from aosat_mj.truth.disturbances import tidal_forces_n
 from controllers.smallmat import mat_vec_rows, norm3
 
 

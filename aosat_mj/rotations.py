@@ -2,7 +2,7 @@
 
 A unit quaternion q maps body vectors to the reference frame: v_ref = R(q) v_body,
 and R(p q) = R(p) R(q) (MuJoCo's ``mju_mulQuat``). Rerun wants scalar-last
-quaternions; ``aosat_mj.rerun_writer`` converts where a recording is written.
+quaternions; ``aosat_mj.outputs.rerun_writer`` converts where a recording is written.
 """
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ import os
 import time
 from pathlib import Path
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.physics.model import rerun_geometry
 from aosat_mj.records import thinned
@@ -72,7 +72,7 @@ def fly(scenario: Scenario, out_dir: str | os.PathLike | None = None, rrd: str |
         Every recorded step in the records files (``recording.decimation``)
         and in the Rerun recording, time series and 3D frames. By default the
         records files keep a row per ``recording.output_period_s`` and the
-        recording what a viewer shows well (``aosat_mj.rerun_writer.rrd_writer``),
+        recording what a viewer shows well (``aosat_mj.outputs.rerun_writer.rrd_writer``),
         both with every mode change; the summary is the same either way.
 
     The outputs are written all or nothing (module docstring). A run that
@@ -138,7 +138,7 @@ def write_outputs(sim: Simulator, result: RunResult, out_dir=None, rrd=None, *, 
         if records_path is not None:
             _write_records(Path(records_path), result, scenario, files, full_rate)
         if rrd is not None:
-            from aosat_mj.rerun_writer import rrd_writer
+            from aosat_mj.outputs.rerun_writer import rrd_writer
 
             name = recording_name or f"{scenario.scenario.name} seed {scenario.scenario.seed}"
             caps = {"max_frames_3d": None, "max_series_points": None} if full_rate else {}

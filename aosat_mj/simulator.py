@@ -27,11 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aosat_mj import actuators, disturbances, records as rec_schema
+from aosat_mj import records as rec_schema
+from aosat_mj.truth import actuators, disturbances
 from aosat_mj.physics.coils import mean_rotation_applied
 from aosat_mj.config import MODES, Scenario
 from aosat_mj.constants import R_EARTH_EQ_M, RAD_S_PER_RPM
-from aosat_mj.disturbances import DisturbanceModels
+from aosat_mj.truth.disturbances import DisturbanceModels
 from aosat_mj.errors import SimulationError, UserCodeError
 from aosat_mj.flight_software import build_coil_driver, build_flight_software, build_navigator
 from aosat_mj.physics.health import (
@@ -41,7 +42,7 @@ from aosat_mj.physics.ledger import RigidLedger
 from aosat_mj.physics.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
 from aosat_mj.oracle import TruthNavigator
 from aosat_mj.plugins import LawError
-from aosat_mj.orbit_environment import OrbitEnvironment
+from aosat_mj.truth.orbit_environment import OrbitEnvironment
 from aosat_mj.physics import build_physics
 from aosat_mj.physics.base import PhysicsSettings
 from aosat_mj.rotations import cross3, quat_conj_mul_wxyz

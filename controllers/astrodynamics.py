@@ -1,7 +1,7 @@
 """The astrodynamics both the flight software and the simulation's truth compute alike.
 
 One implementation of each, for the onboard ephemeris (``controllers.ephemeris``)
-and the truth models (``aosat_mj.environment``, ``aosat_mj.orbit``): the IAU-82
+and the truth models (``aosat_mj.truth.environment``, ``aosat_mj.truth.orbit``): the IAU-82
 Greenwich mean sidereal time, the cylindrical shadow, the orbit frame O and its
 rate, Kepler's equation and the rotation matrix's quaternion. What differs between
 the two sides by design (the truth's Sun against the onboard low-precision Sun,

@@ -61,7 +61,7 @@ import numpy as np
 from aosat_mj.loading import load_scenario
 from aosat_mj.constants import AOSAT1_J_XX_KGM2, RAD_S_PER_RPM
 from aosat_mj.physics.model import build_model
-from aosat_mj.orbit_environment import orbit_period_s
+from aosat_mj.truth.orbit_environment import orbit_period_s
 from aosat_mj.simulator import Simulator
 
 ORBIT_S = orbit_period_s(load_scenario("tumble").orbit)  # [s] the benchmark's orbit

@@ -21,7 +21,7 @@ import numpy as np
 from aosat_mj.loading import load_scenario
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.physics.model import build_model, mass_properties
-from aosat_mj.orbit_environment import orbit_period_s
+from aosat_mj.truth.orbit_environment import orbit_period_s
 from aosat_mj.reference import attitude_error_rad, torque_free_gyrostat
 from aosat_mj.simulator import Simulator
 

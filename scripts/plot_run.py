@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from aosat_mj.recording import read_parquet
+from aosat_mj.outputs.recording import read_parquet
 
 
 def main(argv=None) -> int:

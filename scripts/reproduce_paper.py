@@ -38,12 +38,12 @@ from pathlib import Path
 
 import numpy as np
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.loading import load_scenario
 from aosat_mj.constants import RAD_S_PER_RPM
 from aosat_mj.detumble_limit import detumble_limit
 from aosat_mj.table1 import BY_ID, CONE_HALF_ANGLE_DEG, DETUMBLE_LIMIT_ORBITS, SETTLE_LIMIT_S, SPIN_TOLERANCE, met
-from aosat_mj.orbit_environment import orbit_period_s
+from aosat_mj.truth.orbit_environment import orbit_period_s
 from aosat_mj.run import fly
 
 ORBIT_S = orbit_period_s(load_scenario("detumble").orbit)  # [s] the paper's 400 km orbit

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aosat_mj.actuators import (
+from aosat_mj.truth.actuators import (
     ReactionWheelParams,
     magnetorquer_dipole_from_torque,
     magnetorquer_torque_body_nm,

@@ -23,7 +23,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.batch import execution, run_batch, run_one
 from aosat_mj.cli import main
 from aosat_mj.errors import ConfigError
@@ -250,7 +250,7 @@ def _rrd_on_a_full_disk(spec):
 
     import rerun as rr
 
-    from aosat_mj import rerun_writer
+    from aosat_mj.outputs import rerun_writer
 
     def stopped(self, *args, **kwargs):
         raise RuntimeError("File-writer thread shut down prematurely")

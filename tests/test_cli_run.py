@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from batch_helpers import untimed
 
 SUMMARY_KEYS = {"scenario", "seed", "duration_s", "final_rate_rad_s", "final_wheel_speed_rpm",

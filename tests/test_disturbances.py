@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aosat_mj.disturbances import (
+from aosat_mj.truth.disturbances import (
     SOLAR_PRESSURE_N_M2,
     Facets,
     box_facets,
@@ -25,7 +25,7 @@ from aosat_mj.disturbances import (
 )
 from aosat_mj.errors import ConfigError
 from aosat_mj.reference import gravity_gradient_per_body
-from aosat_mj.orbit import MU_EARTH_M3_S2, R_EARTH_EQ_M
+from aosat_mj.truth.orbit import MU_EARTH_M3_S2, R_EARTH_EQ_M
 from strategies import unit_vectors
 
 R_400_KM_M = R_EARTH_EQ_M + 400e3

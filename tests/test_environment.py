@@ -7,7 +7,7 @@
 import numpy as np
 import pytest
 
-from aosat_mj.environment import (
+from aosat_mj.truth.environment import (
     IGRF_REFERENCE_RADIUS_M,
     air_velocity_relative_eci_m_s,
     atmosphere_density_kg_m3,
@@ -23,7 +23,7 @@ from aosat_mj.environment import (
     sun_direction_eci,
     sun_position_eci_m,
 )
-from aosat_mj.orbit import OMEGA_EARTH_RAD_S, R_EARTH_EQ_M
+from aosat_mj.truth.orbit import OMEGA_EARTH_RAD_S, R_EARTH_EQ_M
 
 ONE_ARCSEC = np.deg2rad(1 / 3600)
 YEAR = 2027.0

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from aosat_mj import environment
-from aosat_mj.orbit import OrbitElements, TwoBodyOrbit, omega_orbit_eci_rad_s, rot_orbit_to_eci
+from aosat_mj.truth import environment
+from aosat_mj.truth.orbit import OrbitElements, TwoBodyOrbit, omega_orbit_eci_rad_s, rot_orbit_to_eci
 from aosat_mj.rotations import matrix_to_quat_wxyz
 from controllers import ephemeris
 from controllers.ephemeris import (

@@ -17,8 +17,8 @@ from aosat_mj.loading import load_scenario
 from aosat_mj.flight_software import build_navigator, uploaded_state
 from aosat_mj.metrics import knowledge_metrics
 from aosat_mj.oracle import TruthNavigator
-from aosat_mj.orbit import TwoBodyOrbit
-from aosat_mj.orbit_environment import orbit_elements
+from aosat_mj.truth.orbit import TwoBodyOrbit
+from aosat_mj.truth.orbit_environment import orbit_elements
 from aosat_mj.records import attitude_error
 from aosat_mj.simulator import Simulator
 from controllers.base import AD_COARSE, AD_FINE, AD_NONE, ActuatorCommand

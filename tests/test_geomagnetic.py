@@ -15,11 +15,11 @@ from aosat_mj.constants import (
     IGRF14_G10_NT, IGRF14_G11_NT, IGRF14_H11_NT, IGRF14_SV_G10_NT_YR, IGRF14_SV_G11_NT_YR,
     IGRF14_SV_H11_NT_YR, IGRF_REFERENCE_RADIUS_M, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M,
 )
-from aosat_mj.environment import magnetic_field_eci_t
-from aosat_mj.geomagnetic import (
+from aosat_mj.truth.environment import magnetic_field_eci_t
+from aosat_mj.truth.geomagnetic import (
     FieldParams, GeomagneticField, igrf14_coefficients, magnetic_field_ecef_t,
 )
-from aosat_mj.orbit_environment import OrbitEnvironment
+from aosat_mj.truth.orbit_environment import OrbitEnvironment
 from controllers.spherical_harmonics import REFERENCE_RADIUS_M, field_ecef_t
 
 WGS84_A_M = 6378137.0  # [m] WGS84 semi-major axis (NIMA TR8350.2)

@@ -29,12 +29,12 @@ PACKAGES = ("aosat_mj", "controllers")
 LAYERS = {
     "foundation": ("constants", "errors", "limits", "budget", "rotations", "timescales", "resources", "tomlfile",
                    "keys", "designs", "records", "metrics", "table1"),
-    "truth": ("orbit", "environment", "geomagnetic", "disturbances", "actuators", "orbit_environment", "sensors"),
+    "truth": ("truth", "sensors"),
     "physics": ("physics",),
     "configuration": ("config", "flight_config", "scenario_keys"),
     "composition": ("plugins", "oracle", "flight_software", "loading"),
     "loop": ("simulator", "worlds", "summary", "consistency"),
-    "outputs": ("recording", "rerun_style", "rerun_estimation", "rerun_scene", "rerun_writer"),
+    "outputs": ("outputs",),
     "applications": ("run", "cli", "__main__", "batch", "report", "grain_lab", "repose", "detumble_limit",
                      "reference", ""),
 }

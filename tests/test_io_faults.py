@@ -22,7 +22,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.cli import main
 from aosat_mj.loading import load_scenario
 from aosat_mj.run import MANIFEST, check_outputs, fly
@@ -115,7 +115,7 @@ def test_ctrl_c_while_the_recording_is_written_leaves_the_previous_run(tmp_path,
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    from aosat_mj import rerun_writer
+    from aosat_mj.outputs import rerun_writer
 
     monkeypatch.setattr(rerun_writer, "_log_series", interrupted)  # mid-recording, records staged
     with pytest.raises(KeyboardInterrupt):
@@ -204,7 +204,7 @@ def test_the_rerun_writer_failing_is_an_output_error_naming_the_path(tmp_path, m
 
     import rerun as rr
 
-    from aosat_mj import rerun_writer
+    from aosat_mj.outputs import rerun_writer
     from aosat_mj.cli import main
 
     def stopped(self, *args, **kwargs):

@@ -11,7 +11,7 @@ from scipy.spatial.distance import pdist
 
 from aosat_mj import constants
 from aosat_mj.physics import model as mdl
-from aosat_mj.actuators import ReactionWheelParams
+from aosat_mj.truth.actuators import ReactionWheelParams
 from aosat_mj.physics.bed import particle_radii_m
 from aosat_mj.errors import ConfigError
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from aosat_mj.orbit import (
+from aosat_mj.truth.orbit import (
     MU_EARTH_M3_S2,
     R_EARTH_EQ_M,
     OrbitElements,

@@ -4,11 +4,11 @@ import numpy as np
 
 from aosat_mj.loading import load_scenario
 from aosat_mj.constants import OMEGA_EARTH_RAD_S, SECONDS_PER_DAY
-from aosat_mj.environment import (
+from aosat_mj.truth.environment import (
     air_velocity_relative_eci_m_s, magnetic_field_eci_t, sun_direction_eci,
 )
-from aosat_mj.orbit import omega_orbit_eci_rad_s
-from aosat_mj.orbit_environment import CHUNK, OrbitEnvironment
+from aosat_mj.truth.orbit import omega_orbit_eci_rad_s
+from aosat_mj.truth.orbit_environment import CHUNK, OrbitEnvironment
 
 
 def _sections(scenario):

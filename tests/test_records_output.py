@@ -78,7 +78,7 @@ def test_the_enumerated_columns_read_as_names_and_round_trip(detumble_out):
     import pyarrow.parquet as pq
 
     from aosat_mj.config import MODES
-    from aosat_mj.recording import read_parquet
+    from aosat_mj.outputs.recording import read_parquet
     from controllers.base import AD_STATUS_NAMES
 
     table = pq.read_table(detumble_out / "records.parquet")
@@ -105,7 +105,7 @@ def test_the_summary_says_what_flew_and_why_values_are_missing(detumble_out):
 def test_the_law_dipole_and_the_applied_one(detumble_out):
     """From 35 rpm B-dot asks for more than the coils give: the applied dipole is the
     request scaled into the 0.2 A m^2 box (direction kept), and equal to it where it fits."""
-    from aosat_mj.recording import read_parquet
+    from aosat_mj.outputs.recording import read_parquet
 
     r = read_parquet(detumble_out / "records.parquet")
     law = np.stack([r[f"dipole_law_body_am2_{c}"] for c in "xyz"], axis=1)

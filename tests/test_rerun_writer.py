@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from aosat_mj.rerun_style import (
+from aosat_mj.outputs.rerun_style import (
     PRINCIPAL_AXIS_SCALE, decimation_indices, principal_axes_body, speed_colors_rgb, wxyz_to_xyzw,
 )
-from aosat_mj.rerun_writer import write_rrd
+from aosat_mj.outputs.rerun_writer import write_rrd
 from aosat_mj.rotations import quat_mul_wxyz
 
 N = 500
@@ -271,7 +271,7 @@ def test_quaternion_helpers_agree_with_mujoco():
 def test_wheel_cylinder_axis_is_the_wheel_axis(axis):
     # Rerun cylinders lie along their local z; the logged rotation must take
     # z onto the wheel axis (checked with MuJoCo's rotation, 1e-15 rounding).
-    from aosat_mj.rerun_style import rotation_z_to_xyzw
+    from aosat_mj.outputs.rerun_style import rotation_z_to_xyzw
 
     q_xyzw = rotation_z_to_xyzw(axis)
     z_rotated = np.zeros(3)
@@ -456,7 +456,7 @@ def test_every_time_series_opens_on_the_whole_run():
     time cursor (the viewer's default would show the last minute or so)."""
     import rerun.blueprint as rrb
 
-    from aosat_mj.rerun_style import TIMELINE, WHOLE_RUN, blueprint
+    from aosat_mj.outputs.rerun_style import TIMELINE, WHOLE_RUN, blueprint
 
     paths = {"timeseries/rates/omega_bi", "timeseries/wheel/speed_rpm", "timeseries/mode",
              "timeseries/estimation/rate_error", "timeseries/mass/com_body_mm", "events/mode", "legend"}

@@ -26,7 +26,7 @@ import pytest
 from aosat_mj import reference
 from aosat_mj.loading import load_scenario, scenario_from_dict
 from aosat_mj.physics.model import build_model
-from aosat_mj.orbit import MU_EARTH_M3_S2
+from aosat_mj.truth.orbit import MU_EARTH_M3_S2
 from aosat_mj.reference import attitude_error_rad
 from aosat_mj.simulator import Simulator
 from simulation_helpers import (

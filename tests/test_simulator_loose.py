@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.loading import load_scenario
 from aosat_mj.physics.model import build_model, rerun_geometry
-from aosat_mj.rerun_writer import write_rrd
+from aosat_mj.outputs.rerun_writer import write_rrd
 from aosat_mj.simulator import Simulator
 
 def test_loose_bed_conserves_momentum_and_only_dissipates():

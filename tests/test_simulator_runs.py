@@ -10,12 +10,12 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.config import MODES
 from aosat_mj.loading import load_scenario, scenario_from_dict
 from aosat_mj.physics.model import build_model, mass_properties, rerun_geometry
-from aosat_mj.orbit import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M
-from aosat_mj.rerun_writer import write_rrd
+from aosat_mj.truth.orbit import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M
+from aosat_mj.outputs.rerun_writer import write_rrd
 from aosat_mj.simulator import Simulator
 from controllers.base import OffController
 from simulation_helpers import DERIVED_FIELDS, RECORD_FIELDS, quat_to_matrix, tumble_scenario

@@ -13,7 +13,7 @@ import pytest
 
 from aosat_mj.loading import scenario_from_dict
 from aosat_mj.physics.model import build_model, mass_properties
-from aosat_mj.orbit import MU_EARTH_M3_S2, R_EARTH_EQ_M, orbital_period_s
+from aosat_mj.truth.orbit import MU_EARTH_M3_S2, R_EARTH_EQ_M, orbital_period_s
 from aosat_mj.simulator import Simulator
 
 try:  # pytest's default (prepend) import mode puts tests/ on sys.path

@@ -59,7 +59,9 @@ from collections import deque
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-from aosat_mj import __version__, limits, recording
+from aosat_mj import __version__, limits
+
+from aosat_mj.outputs import recording
 from aosat_mj.batch.executors import Executors
 from aosat_mj.batch.results import (STATUSES, read_json_object, run_document, run_file_state,
                                     run_name, write_results)

@@ -39,7 +39,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.errors import ConfigError, one_line
 
 STATUSES = ("ok", "failed", "diverged")

@@ -11,7 +11,7 @@ import math
 import time
 from typing import Sequence
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.batch.results import flatten_summary, run_document
 from aosat_mj.batch.sweep import RunSpec
 from aosat_mj.budget import wall_clock_alarm

@@ -119,7 +119,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from aosat_mj import config as _config
-from aosat_mj import limits, recording
+from aosat_mj import limits
+from aosat_mj.outputs import recording
 from aosat_mj.batch.dispersions import check_dispersion, is_dist, is_int64, is_number, sample_checked
 from aosat_mj.batch.results import run_name
 from aosat_mj.config import Scenario

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from aosat_mj import disturbances
+from aosat_mj.truth import disturbances
 from aosat_mj.physics.ledger import group_matrix
 from aosat_mj.physics.model import AosatModel, parallel_axis_kgm2
 from aosat_mj.rotations import cross3, cross_rows, quat_to_matrix_wxyz

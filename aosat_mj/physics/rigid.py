@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from aosat_mj import disturbances
+from aosat_mj.truth import disturbances
 from aosat_mj.physics.ledger import RigidLedger
 from aosat_mj.physics.model import AosatModel
 from aosat_mj.physics.base import PhysicsSettings, WorldPhysics

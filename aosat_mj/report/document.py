@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.errors import ConfigError, one_line
 from aosat_mj.report import envelope
 from aosat_mj.report.folder import Batch, is_numeric_column, load_batch

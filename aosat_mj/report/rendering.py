@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aosat_mj import recording
+from aosat_mj.outputs import recording
 from aosat_mj.report import envelope
 from aosat_mj.report.folder import Batch, is_numeric_column
 from aosat_mj.report.requirements import N_WORST

@@ -2,7 +2,7 @@
 
 ``ColumnWriter`` sends each entity's whole history as columns on the two decimated
 timelines (3D frames and time series); ``log_geometry`` and ``log_3d`` write the scene of
-``aosat_mj.rerun_writer``'s entity tree (its module docstring). Quaternions arrive scalar
+``aosat_mj.outputs.rerun_writer``'s entity tree (its module docstring). Quaternions arrive scalar
 first and leave scalar last through ``rerun_style.wxyz_to_xyzw``.
 """
 
@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import rerun as rr
 
-from aosat_mj.rerun_style import (
+from aosat_mj.outputs.rerun_style import (
     LEGEND_MARKDOWN, PRINCIPAL_AXES_STYLE, PRINCIPAL_AXIS_SCALE, REGOLITH_RGB, TIMELINE, XYZ_COLORS,
     principal_axes_body, rotation_z_to_xyzw, speed_colors_rgb, wxyz_to_xyzw,
 )

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from aosat_mj.rerun_style import XYZ_COLORS
+from aosat_mj.outputs.rerun_style import XYZ_COLORS
 
 _XYZ = ("x", "y", "z")
 _FAINT = [tuple(int(c + 0.55 * (255 - c)) for c in color) for color in XYZ_COLORS]

@@ -1,8 +1,8 @@
 """The environment along the orbit: orbit, field, Sun, shadow and air at the control instants.
 
 None of it depends on the attitude, so it is computed vectorised, a chunk of
-control steps at a time, from the tested pure functions of ``aosat_mj.orbit``
-and ``aosat_mj.environment``, instead of once per step in Python.
+control steps at a time, from the tested pure functions of ``aosat_mj.truth.orbit``
+and ``aosat_mj.truth.environment``, instead of once per step in Python.
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ import math
 import numpy as np
 
 from aosat_mj.constants import OMEGA_EARTH_RAD_S, R_EARTH_EQ_M, SECONDS_PER_DAY
-from aosat_mj.environment import (
+from aosat_mj.truth.environment import (
     air_velocity_relative_eci_m_s, atmosphere_density_kg_m3, decimal_year_from_jd, gmst_rad,
     in_eclipse_cylindrical, julian_date_from_iso, magnetic_field_eci_t, sun_direction_eci,
 )
-from aosat_mj.geomagnetic import GeomagneticField
-from aosat_mj.orbit import OrbitElements, TwoBodyOrbit, omega_orbit_eci_rad_s, rot_orbit_to_eci
+from aosat_mj.truth.geomagnetic import GeomagneticField
+from aosat_mj.truth.orbit import OrbitElements, TwoBodyOrbit, omega_orbit_eci_rad_s, rot_orbit_to_eci
 from aosat_mj.rotations import matrix_to_quat_wxyz
 
 
@@ -53,7 +53,7 @@ class OrbitEnvironment:
     ----------
     orbit, geomagnetic
         The ``[orbit]`` section (``aosat_mj.config.OrbitSection``) and the ``[geomagnetic]``
-        one (``aosat_mj.geomagnetic.FieldParams``).
+        one (``aosat_mj.truth.geomagnetic.FieldParams``).
     control_period_s
         [s] the period of the control steps.
     """

@@ -78,11 +78,11 @@ import numpy as np
 import rerun as rr
 
 from aosat_mj.errors import one_line
-from aosat_mj.recording import atomic_write
+from aosat_mj.outputs.recording import atomic_write
 from aosat_mj.records import STEP_CHANGE_KEYS, change_rows
-from aosat_mj.rerun_estimation import log_estimation
-from aosat_mj.rerun_scene import ColumnWriter, log_3d, log_geometry, time_column
-from aosat_mj.rerun_style import (
+from aosat_mj.outputs.rerun_estimation import log_estimation
+from aosat_mj.outputs.rerun_scene import ColumnWriter, log_3d, log_geometry, time_column
+from aosat_mj.outputs.rerun_style import (
     DISTURBANCE_SERIES, MAX_FRAMES_3D, MAX_SERIES_POINTS, MOMENTUM_SERIES, PRINCIPAL_AXES_STYLE, RECORD_SHAPES,
     XYZ_COLORS, blueprint, decimation_indices,
 )

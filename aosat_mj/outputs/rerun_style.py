@@ -1,6 +1,6 @@
 """How a run looks in Rerun: colours, the quaternion order, decimation, principal axes and the blueprint.
 
-Pure functions and constants; the writer (``aosat_mj.rerun_writer``) sends the data.
+Pure functions and constants; the writer (``aosat_mj.outputs.rerun_writer``) sends the data.
 """
 
 from __future__ import annotations

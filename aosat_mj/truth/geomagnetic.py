@@ -14,7 +14,7 @@ Models (``FieldParams.model``, scenario section ``[geomagnetic]``):
   (aosat_mj.constants, docs/physics.md section 4), the field of earlier
   versions of this simulator, kept bit for bit.
 
-ECEF here is the spherical Earth-fixed frame of ``aosat_mj.environment``
+ECEF here is the spherical Earth-fixed frame of ``aosat_mj.truth.environment``
 (z the rotation axis, x through Greenwich); ``environment.magnetic_field_eci_t``
 turns a model into ECI.
 """

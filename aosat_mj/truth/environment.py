@@ -25,8 +25,8 @@ from aosat_mj.constants import (  # noqa: F401 (the field's constants, importabl
     IGRF14_SV_G11_NT_YR, IGRF14_SV_H11_NT_YR, IGRF14_VALID_UNTIL_YEAR, IGRF_REFERENCE_RADIUS_M,
     JD_J2000, OMEGA_EARTH_RAD_S, R_EARTH_EQ_M, SECONDS_PER_DAY,
 )
-# The field models live in aosat_mj.geomagnetic; the dipole's names stay importable from here.
-from aosat_mj.geomagnetic import (  # noqa: F401
+# The field models live in aosat_mj.truth.geomagnetic; the dipole's names stay importable from here.
+from aosat_mj.truth.geomagnetic import (  # noqa: F401
     IGRF14_G10_G11_H11_NT, IGRF14_SV_G10_G11_H11_NT_YR, GeomagneticField, _dipole_vector_t,
     dipole_b0_t, dipole_moment_unit_ecef, magnetic_field_ecef_t,
 )
@@ -69,7 +69,7 @@ def magnetic_field_eci_t(r_eci_m, theta_gmst_rad, decimal_year, field: Geomagnet
         Greenwich sidereal angle [rad]: one for all positions, or one per row.
     decimal_year : float
         Time for the secular variation, 2025.0 to 2030.0.
-    field : aosat_mj.geomagnetic.GeomagneticField, optional
+    field : aosat_mj.truth.geomagnetic.GeomagneticField, optional
         The model (``[geomagnetic]``); None is the tilted dipole.
 
     Returns
