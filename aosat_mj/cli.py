@@ -98,7 +98,16 @@ def build_parser() -> argparse.ArgumentParser:
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"aosat-mj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in (_add_info, _add_run, _add_batch, _add_report):
+        add(sub)
+    scenarios = _add(sub, "scenarios", "list the shipped scenarios")
+    scenarios.set_defaults(func=_cmd_scenarios)
+    sweeps = _add(sub, "sweeps", "list the shipped sweeps and Monte Carlo batches")
+    sweeps.set_defaults(func=_cmd_sweeps)
+    return parser
 
+
+def _add_info(sub) -> None:
     info = _add(sub, "info", "print the model's mass properties and wheel")
     info.add_argument("--particles", type=_count, default=0, metavar="N",
                       help="replace the stowed block by N loose particles (default 0: stowed)")
@@ -114,6 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
     info.set_defaults(func=_cmd_info)
 
+
+def _add_run(sub) -> None:
     run = _add(sub, "run", "fly a scenario and write its records, summary and recording")
     run.add_argument("scenario", help="a shipped scenario name (aosat-mj scenarios lists them) or a .toml file")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -133,6 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     run.set_defaults(func=_cmd_run)
 
+
+def _add_batch(sub) -> None:
     batch = _add(sub, "batch", "fly a sweep or Monte Carlo batch of runs in parallel")
     batch.add_argument("sweep", help="a shipped sweep name (aosat-mj sweeps lists them) or a sweep .toml file "
                                      "(its format: docs/monte-carlo.md)")
@@ -165,6 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     batch.set_defaults(func=_cmd_batch)
 
+
+def _add_report(sub) -> None:
     report = _add(sub, "report", "statistics of a batch: percentiles, requirement probabilities, worst "
                                  "cases, figures")
     report.add_argument("directory", metavar="DIR", help="a batch folder (batch.json, results.parquet)")
@@ -172,12 +187,6 @@ def build_parser() -> argparse.ArgumentParser:
                         help="write report.md, report.json and report_*.png here (default: DIR)")
     report.add_argument("--quiet", action="store_true", help="write the files only; print nothing")
     report.set_defaults(func=_cmd_report)
-
-    scenarios = _add(sub, "scenarios", "list the shipped scenarios")
-    scenarios.set_defaults(func=_cmd_scenarios)
-    sweeps = _add(sub, "sweeps", "list the shipped sweeps and Monte Carlo batches")
-    sweeps.set_defaults(func=_cmd_sweeps)
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:

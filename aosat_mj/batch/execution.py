@@ -236,6 +236,67 @@ def user_code(sweep: Sweep) -> dict[str, str]:
     return out
 
 
+def _check_options(executor, scheduler, engine, worlds_per_task, runner, workers, run_timeout_s) -> int:
+    """``run_batch``'s options checked (ConfigError, one line); the number of workers."""
+    if executor not in ("local", "dask"):
+        raise ConfigError(f"--executor = {executor!r} is not allowed: expected 'local' or 'dask'")
+    if scheduler and executor != "dask":
+        raise ConfigError(f"--scheduler = {scheduler!r} is not allowed: expected --executor dask with it")
+    _require(engine in ENGINES, "--engine", engine, " or ".join(map(repr, ENGINES)))
+    _require(worlds_per_task is None or (isinstance(worlds_per_task, int) and not isinstance(worlds_per_task, bool)
+                                         and worlds_per_task >= 1), "--worlds-per-task", worlds_per_task,
+             "an integer >= 1")
+    _require(engine == "batch" or worlds_per_task is None, "--worlds-per-task", worlds_per_task,
+             "only with --engine batch")
+    _require(engine == "pool" or runner is run_one, "runner", getattr(runner, "__name__", runner),
+             "run_one with engine 'batch' (a batch flies its worlds itself)")
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    _require(isinstance(workers, int) and workers >= 1, "--workers", workers, "an integer >= 1")
+    _require(run_timeout_s is None or (limits.is_number(run_timeout_s) and run_timeout_s > 0), "--run-timeout",
+             run_timeout_s, "a wall-clock time > 0 s")
+    return workers
+
+
+def _prepare_out_dir(out: Path, plan: Sweep, resume: bool) -> None:
+    """Under the batch's lock: ``batch.json`` (a new batch's), ``runs/``, no stale temporaries."""
+    meta = _check_out_dir(out, plan, resume)  # again under the lock: another batch may have come and gone
+    if meta is None:
+        meta = {"sweep": plan.resolved, "sweep_sha256": plan.sha256, "n_runs": len(plan.runs),
+                "master_seed": plan.resolved["seed"], "scenario": plan.scenario_ref,
+                "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "aosat_mj_version": __version__, "user_code": user_code(plan)}
+        recording.write_json(out / "batch.json", meta)
+    runs_dir = out / "runs"
+    try:
+        runs_dir.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise recording.OutputError(runs_dir, exc) from None
+    remove_temporaries(out)
+
+
+def _to_do(plan: Sweep, runs_dir: Path, resume: bool, run_timeout_s: float | None):
+    """(the runs to fly, in round-robin order over the grid points; the documents of those done,
+    by index; why each redone one is flown again)."""
+    docs: dict[int, dict] = {}
+    todo, redone = [], []
+    for spec in plan.runs:
+        spec = dataclasses.replace(spec, timeout_s=run_timeout_s if run_timeout_s is not None
+                                   else default_run_timeout_s(spec.scenario.scenario.duration_s))
+        doc, why = run_file_state(runs_dir / run_name(spec.index), spec) if resume else (None, None)
+        if doc is None:
+            todo.append(spec)
+            if why:
+                redone.append(f"run {spec.index} flown again: {why}")
+        else:
+            docs[spec.index] = doc
+    # Round robin over the grid points: a batch stopped part-way (and resumed later) has
+    # given every point its share. The order changes no run: each is its spec's alone.
+    runs = plan.resolved["runs"]
+    todo.sort(key=lambda spec: (spec.index % runs, spec.index // runs))
+    return todo, docs, redone
+
+
 def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, workers: int | None = None,
               executor: str = "local", scheduler: str | None = None, resume: bool = False,
               quick: bool = False, save_records: bool = False, save_rrd: bool = False, progress: bool = True,
@@ -261,62 +322,20 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
     (``run_wall_s``: the sum of the runs' own wall times this time).
     """
     t0 = time.perf_counter()
-    if executor not in ("local", "dask"):
-        raise ConfigError(f"--executor = {executor!r} is not allowed: expected 'local' or 'dask'")
-    if scheduler and executor != "dask":
-        raise ConfigError(f"--scheduler = {scheduler!r} is not allowed: expected --executor dask with it")
-    _require(engine in ENGINES, "--engine", engine, " or ".join(map(repr, ENGINES)))
-    _require(worlds_per_task is None or (isinstance(worlds_per_task, int) and not isinstance(worlds_per_task, bool)
-                                         and worlds_per_task >= 1), "--worlds-per-task", worlds_per_task,
-             "an integer >= 1")
-    _require(engine == "batch" or worlds_per_task is None, "--worlds-per-task", worlds_per_task,
-             "only with --engine batch")
-    _require(engine == "pool" or runner is run_one, "runner", getattr(runner, "__name__", runner),
-             "run_one with engine 'batch' (a batch flies its worlds itself)")
-    if workers is None:
-        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    _require(isinstance(workers, int) and workers >= 1, "--workers", workers, "an integer >= 1")
-    _require(run_timeout_s is None or (limits.is_number(run_timeout_s) and run_timeout_s > 0), "--run-timeout",
-             run_timeout_s, "a wall-clock time > 0 s")
+    workers = _check_options(executor, scheduler, engine, worlds_per_task, runner, workers, run_timeout_s)
     out = Path(out)
     runs_dir = out / "runs"
     plan = load_sweep(sweep, quick=quick, records_dir=runs_dir if save_records else None,
                       rrd_dir=runs_dir if save_rrd else None, overrides=overrides)
-    meta = _check_out_dir(out, plan, resume)
+    _check_out_dir(out, plan, resume)  # before the executor: a folder that cannot be resumed is refused first
     executors = Executors(executor, workers, scheduler)  # dask connects here, before any write
     lock = None
     try:
         recording.check_output_dir(out)
         lock = lock_out_dir(out)
-        meta = _check_out_dir(out, plan, resume)  # again under the lock: another batch may have come and gone
-        if meta is None:
-            meta = {"sweep": plan.resolved, "sweep_sha256": plan.sha256, "n_runs": len(plan.runs),
-                    "master_seed": plan.resolved["seed"], "scenario": plan.scenario_ref,
-                    "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                    "aosat_mj_version": __version__, "user_code": user_code(plan)}
-            recording.write_json(out / "batch.json", meta)
-        try:
-            runs_dir.mkdir(exist_ok=True)
-        except OSError as exc:
-            raise recording.OutputError(runs_dir, exc) from None
-        remove_temporaries(out)
-        docs: dict[int, dict] = {}
-        todo, redone = [], []
-        for spec in plan.runs:
-            spec = dataclasses.replace(spec, timeout_s=run_timeout_s if run_timeout_s is not None
-                                       else default_run_timeout_s(spec.scenario.scenario.duration_s))
-            doc, why = run_file_state(runs_dir / run_name(spec.index), spec) if resume else (None, None)
-            if doc is None:
-                todo.append(spec)
-                if why:
-                    redone.append(f"run {spec.index} flown again: {why}")
-            else:
-                docs[spec.index] = doc
+        _prepare_out_dir(out, plan, resume)
+        todo, docs, redone = _to_do(plan, runs_dir, resume, run_timeout_s)
         n_skipped = len(docs)
-        # Round robin over the grid points: a batch stopped part-way (and resumed later) has
-        # given every point its share. The order changes no run: each is its spec's alone.
-        runs = plan.resolved["runs"]
-        todo.sort(key=lambda spec: (spec.index % runs, spec.index // runs))
         workers = executors.n_workers
         if engine == "batch":
             todo, runner = tasks_of_worlds(todo, workers, worlds_per_task), run_worlds
@@ -333,66 +352,75 @@ def run_batch(sweep: str | os.PathLike | Mapping, out: str | os.PathLike, *, wor
     return stats
 
 
-def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict], executors: Executors,
-              runner, progress: bool, log, redone: Sequence[str] = ()) -> dict:
-    from tqdm import tqdm
+class _Progress:
+    """A batch's books as its runs land: each run file written, the counts, the progress bar, the
+    lines about failed runs, and ``results.parquet`` rebuilt every few runs."""
 
-    counts = dict.fromkeys(STATUSES, 0)
-    for doc in docs.values():
-        counts[doc["status"]] += 1
-    every = max(10, len(plan.runs) // 20)  # rebuild results.parquet this often
-    bar = tqdm(total=len(plan.runs), initial=len(docs), unit="run", desc=plan.name, smoothing=0.1, leave=False,
-               disable=not progress or not sys.stderr.isatty(), dynamic_ncols=True)
-    bar.set_postfix(failed=counts["failed"] + counts["diverged"])
-    n_bad = n_done = since_write = 0
-    run_wall_s = 0.0
+    def __init__(self, plan: Sweep, out: Path, docs: dict[int, dict], progress: bool, log):
+        from tqdm import tqdm
 
-    def say(line: str) -> None:
-        if log is not None:
-            log(line)
-        elif not bar.disable:
-            bar.write(line, file=sys.stderr)
+        self.out, self.docs, self.log = out, docs, log
+        self.counts = dict.fromkeys(STATUSES, 0)
+        for doc in docs.values():
+            self.counts[doc["status"]] += 1
+        self.every = max(10, len(plan.runs) // 20)  # rebuild results.parquet this often
+        self.bar = tqdm(total=len(plan.runs), initial=len(docs), unit="run", desc=plan.name, smoothing=0.1,
+                        leave=False, disable=not progress or not sys.stderr.isatty(), dynamic_ncols=True)
+        self.bar.set_postfix(failed=self.counts["failed"] + self.counts["diverged"])
+        self.n_bad = self.n_done = self.since_write = 0
+        self.run_wall_s = 0.0
+
+    def say(self, line: str) -> None:
+        if self.log is not None:
+            self.log(line)
+        elif not self.bar.disable:
+            self.bar.write(line, file=sys.stderr)
         else:
             print(line, file=sys.stderr)
 
-    for line in redone[:_SHOW_FAILED]:
-        say(line)
-    if len(redone) > _SHOW_FAILED:
-        say(f"... and {len(redone) - _SHOW_FAILED} more run files flown again")
-
-    def on_done(doc: dict) -> None:
-        nonlocal n_bad, n_done, since_write, run_wall_s
+    def __call__(self, doc: dict) -> None:
+        """One run's document: its file written (a write that fails is that run's failure)."""
         try:
-            recording.write_json(out / "runs" / run_name(doc["index"]), doc)
-            docs[doc["index"]] = doc
+            recording.write_json(self.out / "runs" / run_name(doc["index"]), doc)
+            self.docs[doc["index"]] = doc
             status, error = doc["status"], doc["error"]
         except recording.OutputError as exc:  # this run's failure, not the batch's: --resume flies it
             status, error = "failed", f"{exc} (its run file; --resume flies it again)"
-        counts[status] += 1
-        run_wall_s += doc["wall_s"]
-        n_done += 1
+        self.counts[status] += 1
+        self.run_wall_s += doc["wall_s"]
+        self.n_done += 1
         if status != "ok":
-            if n_bad < _SHOW_FAILED:
-                say(f"run {doc['index']} {status}: {error}\n  reproduce: {doc['command']}")
-            n_bad += 1
-            bar.set_postfix(failed=counts["failed"] + counts["diverged"], refresh=False)
-        bar.update(1)
-        since_write += 1
-        if since_write >= every:
+            if self.n_bad < _SHOW_FAILED:
+                self.say(f"run {doc['index']} {status}: {error}\n  reproduce: {doc['command']}")
+            self.n_bad += 1
+            self.bar.set_postfix(failed=self.counts["failed"] + self.counts["diverged"], refresh=False)
+        self.bar.update(1)
+        self.since_write += 1
+        if self.since_write >= self.every:
             try:
-                write_results(out, docs.values())
-                since_write = 0
+                write_results(self.out, self.docs.values())
+                self.since_write = 0
             except recording.OutputError:
                 pass  # a convenience copy: tried again at the next few and at the end
 
+
+def _run_todo(plan: Sweep, out: Path, todo: list, docs: dict[int, dict], executors: Executors,
+              runner, progress: bool, log, redone: Sequence[str] = ()) -> dict:
+    """Fly the tasks ``todo`` and keep the books (``_Progress``); ``results.parquet`` is rebuilt
+    from the run files on disk at the end, however the batch ends."""
+    books = _Progress(plan, out, docs, progress, log)
+    for line in redone[:_SHOW_FAILED]:
+        books.say(line)
+    if len(redone) > _SHOW_FAILED:
+        books.say(f"... and {len(redone) - _SHOW_FAILED} more run files flown again")
     t0 = time.perf_counter()
     try:
         if todo:
-            _execute(todo, executors, on_done, runner)
+            _execute(todo, executors, books, runner)
         else:
             executors.close(None)
     finally:
-        bar.close()
+        books.bar.close()
         # From the files on disk: the table is what the run files say.
         on_disk = [run_file_state(out / "runs" / run_name(s.index), s, redo_io_faults=False)[0]
                    for s in plan.runs]
@@ -401,11 +429,12 @@ def _run_todo(plan: Sweep, out: Path, todo: list[RunSpec], docs: dict[int, dict]
             table_error = None
         except recording.OutputError as exc:  # raised below, unless an interrupt is on its way
             table_error = exc
-    if n_bad > _SHOW_FAILED:
-        say(f"... and {n_bad - _SHOW_FAILED} more runs failed or diverged (see results.parquet)")
+    if books.n_bad > _SHOW_FAILED:
+        books.say(f"... and {books.n_bad - _SHOW_FAILED} more runs failed or diverged (see results.parquet)")
     if table_error is not None:
         raise table_error
-    return {"n_done": n_done, **counts, "execute_s": time.perf_counter() - t0, "run_wall_s": run_wall_s}
+    return {"n_done": books.n_done, **books.counts, "execute_s": time.perf_counter() - t0,
+            "run_wall_s": books.run_wall_s}
 
 
 def batch_line(stats: Mapping) -> str:

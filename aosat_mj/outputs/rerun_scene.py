@@ -115,9 +115,18 @@ def log_geometry(w: ColumnWriter, geometry: Mapping, scale_m: float) -> None:
 
 
 def log_3d(w: ColumnWriter, a: Mapping[str, np.ndarray], geometry: Mapping, scale_m: float) -> None:
-    """Time-varying 3D content, at the decimated records ``w.idx_3d``."""
-    rec, idx = w.rec, w.idx_3d
+    """Time-varying 3D content, at the decimated records ``w.idx_3d``: the body and orbit frames,
+    the field, Sun and nadir arrows, the mass state and the grains."""
     radius_m = 0.012 * scale_m
+    _log_frames(w, a, scale_m, radius_m)
+    _log_arrows(w, a, scale_m, radius_m)
+    log_mass_3d(w, a, scale_m)
+    _log_grains(w, a, geometry)
+
+
+def _log_frames(w: ColumnWriter, a: Mapping[str, np.ndarray], scale_m: float, radius_m: float) -> None:
+    """The body's attitude in ECI and, where recorded, the orbit frame's, with its axes."""
+    rec, idx = w.rec, w.idx_3d
     rec.send_columns("world/body", indexes=[w.time_3d], columns=rr.Transform3D.columns(
         quaternion=wxyz_to_xyzw(a["q_bi_wxyz"][idx])), strict=True)
     w.paths.add("world/body")
@@ -136,6 +145,10 @@ def log_3d(w: ColumnWriter, a: Mapping[str, np.ndarray], geometry: Mapping, scal
             strict=True)
         w.paths.update({"world/orbit", "world/orbit/axes"})
 
+
+def _log_arrows(w: ColumnWriter, a: Mapping[str, np.ndarray], scale_m: float, radius_m: float) -> None:
+    """The field, Sun (cleared in eclipse) and nadir directions, body axes."""
+    idx = w.idx_3d
     # Three lengths, so that the labels (at the arrows' middles) stay apart when two arrows align.
     length_m = {"b": 0.8 * scale_m, "sun": 1.0 * scale_m, "nadir": 1.2 * scale_m}
     if "b_body_t" in a:
@@ -157,7 +170,11 @@ def log_3d(w: ColumnWriter, a: Mapping[str, np.ndarray], geometry: Mapping, scal
     if "nadir_body" in a:
         w.arrows_3d("world/body/nadir", length_m["nadir"] * a["nadir_body"][idx], (0, 160, 160),
                     radius_m=radius_m, labels="nadir")
-    log_mass_3d(w, a, scale_m)
+
+
+def _log_grains(w: ColumnWriter, a: Mapping[str, np.ndarray], geometry: Mapping) -> None:
+    """The grains in body axes at the records they were sampled at, coloured by their speed."""
+    rec, idx = w.rec, w.idx_3d
     if "particles_body_m" in a:
         if "particles_record_index" in a:  # sampled by the simulator at these records
             sampled = np.asarray(a["particles_record_index"], dtype=np.int64)

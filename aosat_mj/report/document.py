@@ -63,24 +63,8 @@ def build_report(batch: Batch) -> dict:
                  "runs": worst_cases(batch, spec, r.met)})
 
     if report["grid_axes"]:
-        # Beside each point's probabilities, the medians of what ranks each requirement
-        # and of the star tracker's availability.
-        ranked = list(dict.fromkeys(spec.column for r in reqs for spec in r.worst))
-        ranked += [c for c in metric_columns(batch) if c.startswith("out.star_unavailable_fraction")]
-        report["grid_median_columns"] = ranked
-        groups: dict[tuple, list[int]] = {}
-        for i in range(batch.n_rows):
-            point = tuple(batch.columns[a][i] for a in report["grid_axes"])
-            groups.setdefault(_hashable(point), []).append(i)
-        for rows in groups.values():
-            mask = np.zeros(batch.n_rows, dtype=bool)
-            mask[rows] = True
-            report["by_grid_point"].append({
-                "grid": {a: batch.columns[a][rows[0]] for a in report["grid_axes"]},
-                "n": len(rows),
-                "requirements": {r.id: probability(r.met, mask) for r in reqs},
-                "medians": {c: _median(batch.numeric(c)[mask & ok]) for c in ranked},
-            })
+        report["grid_median_columns"], report["by_grid_point"] = _by_grid_point(batch, reqs, report["grid_axes"],
+                                                                                ok)
 
     failed = [i for i, s in enumerate(status) if s != "ok"]
     report["n_failed"] = len(failed)
@@ -93,6 +77,25 @@ def build_report(batch: Batch) -> dict:
     if envelope.is_envelope(batch):
         report["envelope"] = envelope.envelope_document(batch)
     return report
+
+
+def _by_grid_point(batch: Batch, reqs, axes: list[str], ok: np.ndarray) -> tuple[list[str], list[dict]]:
+    """(the columns whose medians are given per point, the points' entries): each grid point's
+    probabilities, and beside them the medians of what ranks each requirement and of the star
+    tracker's availability over its ok runs."""
+    ranked = list(dict.fromkeys(spec.column for r in reqs for spec in r.worst))
+    ranked += [c for c in metric_columns(batch) if c.startswith("out.star_unavailable_fraction")]
+    groups: dict[tuple, list[int]] = {}
+    for i in range(batch.n_rows):
+        groups.setdefault(_hashable(tuple(batch.columns[a][i] for a in axes)), []).append(i)
+    points = []
+    for rows in groups.values():
+        mask = np.zeros(batch.n_rows, dtype=bool)
+        mask[rows] = True
+        points.append({"grid": {a: batch.columns[a][rows[0]] for a in axes}, "n": len(rows),
+                       "requirements": {r.id: probability(r.met, mask) for r in reqs},
+                       "medians": {c: _median(batch.numeric(c)[mask & ok]) for c in ranked}})
+    return ranked, points
 
 
 def _median(values: np.ndarray) -> float | None:

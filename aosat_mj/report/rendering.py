@@ -51,6 +51,21 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def render_markdown(report: dict) -> str:
     """The report as Markdown; printed as is to stdout (its tables are padded to read as text)."""
+    lines = []
+    for section in (_md_header, _md_requirements, _md_metrics, _md_grid, _md_worst, _md_failed):
+        lines += section(report)
+    if "envelope" in report:
+        lines += envelope_markdown(report["envelope"])
+    lines += ["## Figures", ""]
+    figures = report.get("figures", [])
+    if figures:
+        lines += [f"![{Path(f).stem}]({f})" for f in figures]
+    else:
+        lines.append(report.get("figures_note", "(none)"))
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _md_header(report: dict) -> list[str]:
     b = report["batch"]
     counts = ", ".join(f"{v} {k}" for k, v in report["status_counts"].items()) or "none"
     lines = [f"# Batch report: {report['directory']}", ""]
@@ -60,38 +75,51 @@ def render_markdown(report: dict) -> str:
     lines.append(f"Read from {report['source']}.")
     if "incomplete" in report:
         lines.append(f"Incomplete batch: {report['incomplete']}.")
-    lines += ["", "## Requirements (paper Table 1)", "",
-              f"Probability of meeting each requirement over all {report['n_rows']} runs "
-              "(a failed or diverged run meets none), with its 95 % Wilson score interval.", ""]
+    return lines
+
+
+def _md_requirements(report: dict) -> list[str]:
+    lines = ["", "## Requirements (paper Table 1)", "",
+             f"Probability of meeting each requirement over all {report['n_rows']} runs "
+             "(a failed or diverged run meets none), with its 95 % Wilson score interval.", ""]
     rows = [[r["id"], r["title"], r["rule"], _num(r["met"]), str(r["n"]), _prob(r)]
             for r in report["requirements"]]
     lines += _table(["id", "requirement", "rule", "met", "runs", "P [95 % CI]"], rows)
     notes = [f"- {r['id']}: {r['note']}." for r in report["requirements"] if r["note"]]
     if notes:
         lines += [""] + notes
+    return lines
 
-    lines += ["", f"## Metrics ({report['n_ok']} ok runs)", "",
-              f"Percentiles: {report['percentile_method']}. \"never\": null (e.g. never de-tumbled), "
-              "left out of the statistics.", ""]
+
+def _md_metrics(report: dict) -> list[str]:
+    lines = ["", f"## Metrics ({report['n_ok']} ok runs)", "",
+             f"Percentiles: {report['percentile_method']}. \"never\": null (e.g. never de-tumbled), "
+             "left out of the statistics.", ""]
     keys = ("count", "never", "min", "p5", "p50", "p95", "max", "mean")
     rows = [[name.removeprefix("out.")] + [_num(s[k]) for k in keys] for name, s in report["metrics"].items()]
-    lines += _table(["metric", *keys], rows) if rows else ["(no numeric out.* columns)"]
+    return lines + (_table(["metric", *keys], rows) if rows else ["(no numeric out.* columns)"])
 
-    if report["by_grid_point"]:
-        ids = [r["id"] for r in report["requirements"]]
-        lines += ["", "## By grid point", ""]
-        rows = [[_num(g["grid"][a]) for a in report["grid_axes"]] + [str(g["n"])]
-                + [_prob(g["requirements"][i]) for i in ids] for g in report["by_grid_point"]]
-        lines += _table([a.removeprefix("grid.") for a in report["grid_axes"]] + ["runs"] + ids, rows)
-        columns = report.get("grid_median_columns") or []
-        if columns:
-            lines += ["", "Medians over each point's ok runs (null values left out):", ""]
-            rows = [[_num(g["grid"][a]) for a in report["grid_axes"]] + [_num(g["medians"][c]) for c in columns]
-                    for g in report["by_grid_point"]]
-            lines += _table([a.removeprefix("grid.") for a in report["grid_axes"]]
-                            + [c.removeprefix("out.") for c in columns], rows)
 
-    lines += ["", "## Worst cases", ""]
+def _md_grid(report: dict) -> list[str]:
+    if not report["by_grid_point"]:
+        return []
+    ids = [r["id"] for r in report["requirements"]]
+    axes = report["grid_axes"]
+    lines = ["", "## By grid point", ""]
+    rows = [[_num(g["grid"][a]) for a in axes] + [str(g["n"])]
+            + [_prob(g["requirements"][i]) for i in ids] for g in report["by_grid_point"]]
+    lines += _table([a.removeprefix("grid.") for a in axes] + ["runs"] + ids, rows)
+    columns = report.get("grid_median_columns") or []
+    if columns:
+        lines += ["", "Medians over each point's ok runs (null values left out):", ""]
+        rows = [[_num(g["grid"][a]) for a in axes] + [_num(g["medians"][c]) for c in columns]
+                for g in report["by_grid_point"]]
+        lines += _table([a.removeprefix("grid.") for a in axes] + [c.removeprefix("out.") for c in columns], rows)
+    return lines
+
+
+def _md_worst(report: dict) -> list[str]:
+    lines = ["", "## Worst cases", ""]
     if not report["worst_cases"]:
         lines.append("(no assessed requirement has a metric to rank)")
     for rid, lists in report["worst_cases"].items():
@@ -102,24 +130,18 @@ def render_markdown(report: dict) -> str:
                      f"`{r['command']}`" if r["command"] else "-"] for r in w["runs"]]
             lines += (_table(["index", "seed", "value", f"meets {rid}", "reproduce"], rows) if rows
                       else ["(no ok runs)"]) + [""]
+    return lines
 
-    if report["n_failed"]:
-        shown = len(report["failed_runs"])
-        more = f", the first {shown} shown" if shown < report["n_failed"] else ""
-        lines += [f"## Failed runs ({report['n_failed']}{more})", ""]
-        rows = [[str(r["index"]), _num(r["seed"]), str(r["status"]), str(r["error"] or "-"),
-                 f"`{r['command']}`" if r["command"] else "-"] for r in report["failed_runs"]]
-        lines += _table(["index", "seed", "status", "error", "reproduce"], rows) + [""]
 
-    if "envelope" in report:
-        lines += envelope_markdown(report["envelope"])
-    lines += ["## Figures", ""]
-    figures = report.get("figures", [])
-    if figures:
-        lines += [f"![{Path(f).stem}]({f})" for f in figures]
-    else:
-        lines.append(report.get("figures_note", "(none)"))
-    return "\n".join(lines).rstrip() + "\n"
+def _md_failed(report: dict) -> list[str]:
+    if not report["n_failed"]:
+        return []
+    shown = len(report["failed_runs"])
+    more = f", the first {shown} shown" if shown < report["n_failed"] else ""
+    lines = [f"## Failed runs ({report['n_failed']}{more})", ""]
+    rows = [[str(r["index"]), _num(r["seed"]), str(r["status"]), str(r["error"] or "-"),
+             f"`{r['command']}`" if r["command"] else "-"] for r in report["failed_runs"]]
+    return lines + _table(["index", "seed", "status", "error", "reproduce"], rows) + [""]
 
 
 def _fmt(x, spec: str) -> str:
