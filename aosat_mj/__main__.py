@@ -1,3 +1,3 @@
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 
 raise SystemExit(main())

@@ -1,7 +1,7 @@
 """The bounds of the validation layer: what a scenario, a sweep and the command line may ask for.
 
 Every number a user gives is checked once, on load (``aosat_mj.config``,
-``aosat_mj.batch.sweep``, ``aosat_mj.cli``), against a physical range where
+``aosat_mj.batch.sweep``, ``aosat_mj.apps.cli``), against a physical range where
 physics gives one and against the bounds below where only the machine does:
 a step count that fits, records that fit in memory, a seed numpy and the
 results table take. Each bound says why it is where it is.

@@ -2,7 +2,7 @@
 """The bed's angle of repose in the spinning chamber, for a set of rolling resistances; prints JSON.
 
 Each case settles the bed on the far wall at 1 rpm for ``--settle`` s, then tilts
-the chamber at ``--rate`` deg/s to ``--max-tilt`` deg (``aosat_mj.repose``), and
+the chamber at ``--rate`` deg/s to ``--max-tilt`` deg (``aosat_mj.apps.repose``), and
 reports the tilt at which the bed failed and its repose angle (the median slope
 from the failure to 65 deg of tilt). Cases run in parallel on ``--workers``
 processes. ``--plot FILE`` draws the slope against the tilt (needs matplotlib).
@@ -18,7 +18,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from aosat_mj.physics.bed import LooseRegolith
-from aosat_mj.repose import tilt_test
+from aosat_mj.apps.repose import tilt_test
 
 
 def case(count: int, rolling: float, wall_friction: float, settle_s: float, rate_deg_s: float,

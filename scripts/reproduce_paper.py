@@ -11,7 +11,7 @@ Writes to ``--out``:
 - ``table3.md`` and ``table3.json``: de-tumble time against the initial rate
   (30-60 rpm on each axis) for the paper's PD law, for B-dot and for the
   momentum law (this model's default), beside the paper's column and the
-  proved lower bound of any law with these coils (``aosat_mj.detumble_limit``);
+  proved lower bound of any law with these coils (``aosat_mj.apps.detumble_limit``);
 - ``fig5_detumble``, ``fig6_spin``, ``fig7_despin``, ``fig8_nominal`` (the
   default laws) and ``fig8_nominal_pd`` (the paper's PD law): each a
   ``.parquet`` of the records, a ``.rrd`` Rerun recording and, when matplotlib is
@@ -41,10 +41,10 @@ import numpy as np
 from aosat_mj.outputs import recording
 from aosat_mj.loading import load_scenario
 from aosat_mj.constants import RAD_S_PER_RPM
-from aosat_mj.detumble_limit import detumble_limit
+from aosat_mj.apps.detumble_limit import detumble_limit
 from aosat_mj.table1 import BY_ID, CONE_HALF_ANGLE_DEG, DETUMBLE_LIMIT_ORBITS, SETTLE_LIMIT_S, SPIN_TOLERANCE, met
 from aosat_mj.truth.orbit_environment import orbit_period_s
-from aosat_mj.run import fly
+from aosat_mj.apps.run import fly
 
 ORBIT_S = orbit_period_s(load_scenario("detumble").orbit)  # [s] the paper's 400 km orbit
 # Paper Table 3: de-tumble time [orbits] against the initial rate [rpm on each axis].
@@ -264,7 +264,7 @@ def main(argv=None) -> int:
                                                "bound": list(bounds.values())})
     md = ["# Table 3 rerun: de-tumble time [orbits] against the initial rate", "",
           "The bound is the proved lower limit of any law with these coils, field, orbit and inertia",
-          "(aosat_mj/detumble_limit.py); the ratio is the momentum law's time to it.", "",
+          "(aosat_mj/apps/detumble_limit.py); the ratio is the momentum law's time to it.", "",
           "| rpm on each axis | paper | " + " | ".join(laws.values()) + " | bound | momentum / bound |",
           "|---|---|" + "---|" * (len(laws) + 2)]
     for rpm in rates:

@@ -3,7 +3,7 @@
 import shlex
 
 from aosat_mj.batch import flatten_summary
-from aosat_mj.cli import build_parser
+from aosat_mj.apps.cli import build_parser
 from aosat_mj.loading import load_scenario
 from aosat_mj.simulator import Simulator
 

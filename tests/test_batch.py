@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from aosat_mj.batch import execution
 from aosat_mj.batch import flatten_summary, load_sweep, run_batch, run_one, run_seed, toml_literal
 from aosat_mj.batch.results import results_table
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from aosat_mj.flight_software import build_flight_software
 from aosat_mj.records import output_rows
 from batch_helpers import TINY_SWEEP, one_error_line, rerun_command, same, untimed

@@ -25,7 +25,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from aosat_mj.batch import executors, run_batch
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from batch_helpers import TINY_SWEEP, one_error_line, same, untimed
 
 BASE = TINY_SWEEP

@@ -25,7 +25,7 @@ import pytest
 
 from aosat_mj.outputs import recording
 from aosat_mj.batch import execution, run_batch, run_one
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from aosat_mj.errors import ConfigError
 from aosat_mj.report import load_batch
 

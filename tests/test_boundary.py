@@ -1,7 +1,7 @@
 """The validation layer: every bad input the command line, a scenario or a sweep can hold is
 refused on load, with exit 2 and one line naming the field as the user wrote it.
 
-Each case is run in-process through ``aosat_mj.cli.main`` (what the ``aosat-mj``
+Each case is run in-process through ``aosat_mj.apps.cli.main`` (what the ``aosat-mj``
 entry point calls); ``test_cli_run.py`` runs a few of them as a subprocess too.
 A case passes only if the exit code is exactly 2, stderr is exactly one line
 starting ``aosat-mj: error: `` and that line names the field: a traceback, a
@@ -16,7 +16,7 @@ import pytest
 
 from aosat_mj import limits, records
 from aosat_mj.batch.sweep import load_sweep
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from aosat_mj.loading import load_scenario
 from aosat_mj.errors import ConfigError
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 
 
 def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:

@@ -10,7 +10,7 @@ import pytest
 
 from aosat_mj import __version__
 from aosat_mj.batch.sweep import builtin_sweeps
-from aosat_mj.cli import build_parser, main
+from aosat_mj.apps.cli import build_parser, main
 from aosat_mj.loading import builtin_scenarios, load_scenario
 from aosat_mj.simulator import Simulator
 

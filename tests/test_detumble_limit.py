@@ -1,4 +1,4 @@
-"""The de-tumble limit (aosat_mj/detumble_limit.py) against closed forms.
+"""The de-tumble limit (aosat_mj/apps/detumble_limit.py) against closed forms.
 
 The bound is T with integral_0^T sqrt(3) m_max |B| dt = |H_0| - H_f. For a
 constant |B| it is (|H_0| - H_f) / (sqrt(3) m_max |B|); for a linear |B| the
@@ -14,7 +14,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from aosat_mj.loading import load_scenario
-from aosat_mj.detumble_limit import detumble_limit, momentum_bound_time_s
+from aosat_mj.apps.detumble_limit import detumble_limit, momentum_bound_time_s
 from controllers.momentum import MomentumBangBang, MomentumGains
 from law_inputs import readings
 

@@ -5,7 +5,7 @@ dataclasses of ``config.Scenario`` and the rules of ``aosat_mj.keys``), so a new
 fuzzed as soon as it exists; tests/test_keys.py walks every declared bound. Each example sets one to three fields
 (by ``--set`` or in a scenario file, with events), to hostile values (NaN, inf,
 huge, negative, zero, wrong type, empty, unicode, tables, datetimes) or to values
-near their default, and runs ``aosat_mj.cli.main(["run", ...])`` for three control
+near their default, and runs ``aosat_mj.apps.cli.main(["run", ...])`` for three control
 periods (0.3 s). The outcome must be exit 0 with nothing on stderr, or exit 2 or 3 with
 exactly one line on stderr; an exception, a warning (tests run with warnings as
 errors) or a second line fails. A refusal of a single field must name that field.
@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 
 from aosat_mj import config
 from aosat_mj.batch.sweep import load_sweep
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from aosat_mj.errors import ConfigError
 from aosat_mj.scenario_keys import keys
 from strategies import hostile_scalars, hostile_values, near

@@ -1,5 +1,5 @@
 """The bed's grains against closed forms: a lone grain on a slope, and a grain sliding on a
-wall of the spinning chamber in the rotating frame (aosat_mj.grain_lab).
+wall of the spinning chamber in the rotating frame (aosat_mj.apps.grain_lab).
 
 Every case flies the project's grain contact (the bed's friction, rolling and
 torsional resistance, solref) with the project's contact options (implicitfast,
@@ -17,8 +17,8 @@ from scipy.optimize import brentq
 
 from aosat_mj.physics.bed import LooseRegolith
 from aosat_mj.config import ContactsSection
-from aosat_mj.grain_lab import SpinningChamber, bed_gravity_m_s2, incline, incline_motion
-from aosat_mj.repose import chamber_surface, surface_bins, tilt_test
+from aosat_mj.apps.grain_lab import SpinningChamber, bed_gravity_m_s2, incline, incline_motion
+from aosat_mj.apps.repose import chamber_surface, surface_bins, tilt_test
 
 G = bed_gravity_m_s2()  # [m/s^2] about 1.7e-3 at 1 rpm
 
@@ -233,7 +233,7 @@ def _repose(seed: int):
 
 @pytest.mark.slow
 def test_the_default_bed_holds_the_angle_of_repose_of_angular_grains():
-    # The repose test (aosat_mj.repose) on 1000 grains of the default bed: Kleinhans et al.
+    # The repose test (aosat_mj.apps.repose) on 1000 grains of the default bed: Kleinhans et al.
     # (Journal of Geophysical Research 116, E11004, 2011) measured about 40 deg for angular
     # grains in rotating drums from 0.1 to 1 g. One seed is one realisation of a chaotic bed
     # (an ulp moves seed 0 by 7 deg), so the calibration is held on the mean of seeds 0-3:

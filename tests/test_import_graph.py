@@ -35,8 +35,7 @@ LAYERS = {
     "composition": ("plugins", "oracle", "flight_software", "loading"),
     "loop": ("simulator", "worlds", "summary", "consistency"),
     "outputs": ("outputs",),
-    "applications": ("run", "cli", "__main__", "batch", "report", "grain_lab", "repose", "detumble_limit",
-                     "reference", ""),
+    "applications": ("apps", "__main__", "batch", "report", "reference", ""),
 }
 ORDER = ("controllers", *LAYERS)
 

@@ -23,9 +23,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from aosat_mj.outputs import recording
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from aosat_mj.loading import load_scenario
-from aosat_mj.run import MANIFEST, check_outputs, fly
+from aosat_mj.apps.run import MANIFEST, check_outputs, fly
 
 
 def tumble(seed: int):
@@ -152,7 +152,7 @@ def test_a_signal_during_the_renames_waits_until_they_are_done(tmp_path, monkeyp
 KILL_MID_COMMIT = textwrap.dedent("""
     import os, signal, sys
     from aosat_mj.loading import load_scenario
-    from aosat_mj.run import fly
+    from aosat_mj.apps.run import fly
     out = sys.argv[1]
     fly(load_scenario("tumble", duration_s=0.5, seed=1), out)
     real, calls = os.replace, []
@@ -205,7 +205,7 @@ def test_the_rerun_writer_failing_is_an_output_error_naming_the_path(tmp_path, m
     import rerun as rr
 
     from aosat_mj.outputs import rerun_writer
-    from aosat_mj.cli import main
+    from aosat_mj.apps.cli import main
 
     def stopped(self, *args, **kwargs):
         raise RuntimeError("File-writer thread shut down prematurely")

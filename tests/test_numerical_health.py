@@ -7,7 +7,7 @@ A run that breaks them stops with a one-line error (exit 3 from the command line
 import numpy as np
 import pytest
 
-from aosat_mj import cli
+from aosat_mj.apps import cli
 from aosat_mj.loading import load_scenario, load_scenario_dict, scenario_from_dict
 from aosat_mj.errors import SimulationError
 from aosat_mj.physics.health import ConservationWatch, check_step_rotation

@@ -11,7 +11,7 @@ import pytest
 
 from aosat_mj.batch import flatten_summary, load_sweep, write_results
 from aosat_mj.batch.results import fail_safe_transitions
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from aosat_mj.report import envelope, load_batch, report_command
 
 RPM = math.pi / 30  # [rad/s per rpm]

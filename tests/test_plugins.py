@@ -15,7 +15,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from aosat_mj.loading import load_scenario
 from aosat_mj.errors import ConfigError
 from aosat_mj.simulator import Simulator

@@ -50,7 +50,7 @@ def test_thinned_keeps_the_particle_rows_and_renumbers_them():
 @pytest.fixture(scope="module")
 def detumble_out(tmp_path_factory):
     from aosat_mj.loading import load_scenario
-    from aosat_mj.run import fly
+    from aosat_mj.apps.run import fly
 
     out = tmp_path_factory.mktemp("explained")
     # B-dot asks for what it asks (the momentum law clips its own request into the box).

@@ -359,7 +359,7 @@ def test_rebuilds_the_table_from_run_files(tmp_path, capsys, monkeypatch):
 
 def test_cli_report_command(hand_batch, capsys, monkeypatch):
     """``aosat-mj report DIR --quiet`` writes the files and prints nothing; a usage error is exit 2."""
-    from aosat_mj.cli import main
+    from aosat_mj.apps.cli import main
 
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     assert main(["report", str(hand_batch), "--quiet"]) == 0
@@ -428,7 +428,7 @@ def test_a_phase_the_scenario_flies_is_assessed_even_when_every_run_fails(tmp_pa
 
 def test_batch_then_report_from_the_command_line(tmp_path, capsys):
     # The whole path a user takes: a shipped sweep in quick mode, then its report.
-    from aosat_mj.cli import main
+    from aosat_mj.apps.cli import main
 
     out = tmp_path / "mc"
     assert main(["batch", "detumble-mc", "--out", str(out), "--quick", "--workers", "2", "--quiet"]) == 0

@@ -193,7 +193,7 @@ def test_viewer_screenshot_draws_the_default_layout(tmp_path):
     if shutil.which("chromium") is None:
         pytest.skip("needs Debian's chromium on the PATH")
     from aosat_mj.loading import load_scenario
-    from aosat_mj.run import fly
+    from aosat_mj.apps.run import fly
 
     fly(load_scenario("spin", duration_s=30.0), rrd=tmp_path / "s.rrd")
     run(str(SCRIPTS / "viewer_screenshot.py"), str(tmp_path / "s.rrd"), str(tmp_path / "s.png"), "--wait", "30")

@@ -17,7 +17,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from aosat_mj.cli import main
+from aosat_mj.apps.cli import main
 from aosat_mj.loading import load_scenario
 from aosat_mj.errors import ConfigError
 from aosat_mj.simulator import Simulator

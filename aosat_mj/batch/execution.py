@@ -22,7 +22,7 @@ pool: the pool is restarted and the runs that were in flight are redone one
 at a time, so that only a run that kills its worker again is recorded as
 failed.
 
-Each run is flown by ``aosat_mj.run.fly``, as ``aosat-mj run`` flies it. What
+Each run is flown by ``aosat_mj.apps.run.fly``, as ``aosat-mj run`` flies it. What
 DIR holds is ``aosat_mj.batch.results``'s; ``results.parquet`` is rebuilt
 from the run files every few completions and at the end, so an interrupted
 batch still has a usable table. ``--resume`` redoes exactly the runs whose

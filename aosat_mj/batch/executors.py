@@ -42,7 +42,7 @@ def mp_context():
     methods = multiprocessing.get_all_start_methods()
     if "forkserver" in methods:
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["aosat_mj.batch.lifeline", "aosat_mj.run", "aosat_mj.batch.execution",
+        ctx.set_forkserver_preload(["aosat_mj.batch.lifeline", "aosat_mj.apps.run", "aosat_mj.batch.execution",
                                     "scipy.spatial.transform"])
         return ctx
     return multiprocessing.get_context("spawn")

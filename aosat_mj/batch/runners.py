@@ -33,7 +33,7 @@ def run_one(spec: RunSpec) -> dict:
     """Fly one run; the document its ``runs/run_XXXXXX.json`` holds. Never raises for the run's sake."""
     t0 = time.perf_counter()
     try:
-        from aosat_mj.run import fly
+        from aosat_mj.apps.run import fly
 
         with wall_clock_alarm(spec.timeout_s, RunOverBudget):
             summary = fly(spec.scenario, records_path=spec.records_path, rrd=spec.rrd_path,
@@ -52,7 +52,7 @@ def run_one(spec: RunSpec) -> dict:
 
 
 def run_worlds(specs: Sequence[RunSpec]) -> list[dict]:
-    """Fly ``specs`` as one batch of worlds (``aosat_mj.run.fly_together``); their documents, in order.
+    """Fly ``specs`` as one batch of worlds (``aosat_mj.apps.run.fly_together``); their documents, in order.
 
     Never raises for a run's sake. A run that cannot be built or written is that run's failure;
     an error that stops the batch itself (a bug, the budget: the sum of the runs' ``timeout_s``)
@@ -60,7 +60,7 @@ def run_worlds(specs: Sequence[RunSpec]) -> list[dict]:
     """
     t0 = time.perf_counter()
     try:
-        from aosat_mj.run import fly_together
+        from aosat_mj.apps.run import fly_together
 
         with wall_clock_alarm(sum(spec.timeout_s for spec in specs), RunOverBudget):
             outcomes = fly_together([s.scenario for s in specs], records_paths=[s.records_path for s in specs],

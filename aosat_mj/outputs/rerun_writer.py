@@ -238,7 +238,7 @@ def rrd_writer(records: Mapping[str, np.ndarray], geometry: Mapping, *, applicat
                max_series_points: int | None = MAX_SERIES_POINTS):
     """A function ``write(path)`` that saves a Rerun recording of a run's records to ``path``.
 
-    ``write_rrd`` calls it on a temporary file; ``aosat_mj.run`` stages it with
+    ``write_rrd`` calls it on a temporary file; ``aosat_mj.apps.run`` stages it with
     the run's other outputs (``recording.StagedFiles``). The records are checked
     here, before anything is written.
 

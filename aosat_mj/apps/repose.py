@@ -1,7 +1,7 @@
 """The repose test: the bed's angle of repose in the spinning chamber.
 
 The bed settles on the chamber's far wall under the centrifugal gravity of the
-spin (``aosat_mj.grain_lab.SpinningChamber``, 1 rpm). The chamber then tilts
+spin (``aosat_mj.apps.grain_lab.SpinningChamber``, 1 rpm). The chamber then tilts
 slowly about an axis parallel to x through the middle of the far wall, so that
 its gravity turns against its walls as in a tilting box. The free surface turns
 with the chamber until the bed fails; from then on it avalanches and rests in
@@ -28,7 +28,7 @@ import numpy as np
 
 from aosat_mj.physics.bed import LooseRegolith
 from aosat_mj.config import ContactsSection
-from aosat_mj.grain_lab import SpinningChamber
+from aosat_mj.apps.grain_lab import SpinningChamber
 
 MIN_DEPTH_GRAINS = 2.0  # [grain diameters] a bin shallower than this is floor, not slope
 FAILURE_LAG_DEG = 5.0  # [deg] the surface this far behind the chamber's turn: the bed has failed

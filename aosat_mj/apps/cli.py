@@ -315,7 +315,7 @@ def _info_text(r: dict) -> str:
 def _cmd_run(args: argparse.Namespace) -> int:
     from aosat_mj.outputs import recording
     from aosat_mj.loading import load_scenario
-    from aosat_mj.run import fly
+    from aosat_mj.apps.run import fly
 
     scenario = load_scenario(args.scenario, args.overrides, duration_s=args.duration, seed=args.seed)
     if args.rerun:  # every output checked before the run, and before --out is made

@@ -7,7 +7,7 @@
   axis parallel to body x through the spacecraft's centre of mass, with the
   bed inside: the rotating frame the bed flies in, without the spacecraft.
   A second, slow rotation of the chamber about a parallel axis through the
-  bed tilts it against its gravity (the repose test, ``aosat_mj.repose``).
+  bed tilts it against its gravity (the repose test, ``aosat_mj.apps.repose``).
 
 Both take the grains, their contacts and MuJoCo's contact options from the
 same ``LooseRegolith`` and ``[contacts]`` section the flight model does. The
