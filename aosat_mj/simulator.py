@@ -46,7 +46,7 @@ from aosat_mj.truth.orbit_environment import OrbitEnvironment
 from aosat_mj.physics import build_physics
 from aosat_mj.physics.base import PhysicsSettings
 from aosat_mj.rotations import cross3, quat_conj_mul_wxyz
-from aosat_mj.sensors import SensorSuite
+from aosat_mj.sensors import sensor_suite
 from aosat_mj.physics.state import initial_motion
 from aosat_mj.summary import FlightLog, run_summary
 from controllers.base import ZERO3, Controller, SensorReadings
@@ -134,7 +134,7 @@ class Simulator:
                                if any(e.action == "release" for e in scenario.events) else None)
         self.environment = OrbitEnvironment(scenario.orbit, scenario.geomagnetic, self.control_period_s)
         self.disturbances = DisturbanceModels(scenario.disturbances, disturbances.box_facets(aosat.bus_size_m))
-        self.sensors = SensorSuite(scenario, seed)
+        self.sensors = sensor_suite(scenario, seed)
         self._star_t_s = 0.0  # [s] when a star-tracker head last gave a solution (the start before the first)
         phys = scenario.physics
         # A gyrostat's nutation rate is h_wheel / sqrt(J_yy J_zz) (Hughes 1986, ch. 7).

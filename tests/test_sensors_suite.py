@@ -11,6 +11,7 @@ from aosat_mj.errors import ConfigError
 from aosat_mj.sensors import (
     COIL_COUPLING_DEFAULT, Gyro, GyroParams, Magnetometer, MagnetometerParams, SecondStarTrackerParams,
     SensorSuite, StarTracker, StarTrackerParams, SunSensorParams, ThirdStarTrackerParams, dipole_coupling_t_per_am2,
+    sensor_suite,
 )
 from controllers.base import SensorReadings
 
@@ -53,7 +54,7 @@ def same(a, b):
 
 def test_same_seed_same_readings_bit_for_bit():
     sc = scenario(star_tracker=StarTrackerParams(enabled=True, update_period_s=0.2))
-    a, b, c = run(SensorSuite(sc, 5)), run(SensorSuite(sc, 5)), run(SensorSuite(sc, 6))
+    a, b, c = run(sensor_suite(sc, 5)), run(sensor_suite(sc, 5)), run(sensor_suite(sc, 6))
     assert all(isinstance(r, SensorReadings) for r in a)
     assert all(same(x, y) for x, y in zip(a, b))
     assert not same(a[0], c[0])
@@ -61,8 +62,8 @@ def test_same_seed_same_readings_bit_for_bit():
 
 
 def test_one_sensors_settings_do_not_shift_anothers_stream():
-    base = run(SensorSuite(scenario(), 5))
-    changed = run(SensorSuite(scenario(
+    base = run(sensor_suite(scenario(), 5))
+    changed = run(sensor_suite(scenario(
         sun_sensor=SunSensorParams(kind="coarse", noise_sigma_rad=0.1, misalignment_sigma_rad=0.0),
         star_tracker=StarTrackerParams(enabled=True)), 5))
     for x, y in zip(base, changed):
@@ -74,7 +75,7 @@ def test_one_sensors_settings_do_not_shift_anothers_stream():
 def test_streams_are_spawned_in_the_stated_order():
     # Gyro, magnetometer, Sun sensor: the children 0, 1, 2 of SeedSequence(seed), as before
     # the star tracker (child 3) was added.
-    suite = SensorSuite(scenario(), 11)
+    suite = sensor_suite(scenario(), 11)
     seeds = np.random.SeedSequence(11).spawn(3)
     gyro = Gyro(GyroParams(), np.random.default_rng(seeds[0]))
     mag = Magnetometer(MagnetometerParams(), np.random.default_rng(seeds[1]))
@@ -85,8 +86,8 @@ def test_streams_are_spawned_in_the_stated_order():
 
 def test_each_head_has_its_own_stream_and_a_second_does_not_shift_the_first():
     # Head 1 is child 3 of SeedSequence(seed) whether head 2 (child 4) flies or not.
-    one = run(SensorSuite(scenario(star_tracker=StarTrackerParams(enabled=True)), 7))
-    two = run(SensorSuite(scenario(star_tracker=StarTrackerParams(enabled=True),
+    one = run(sensor_suite(scenario(star_tracker=StarTrackerParams(enabled=True)), 7))
+    two = run(sensor_suite(scenario(star_tracker=StarTrackerParams(enabled=True),
                                    star_tracker_2=SecondStarTrackerParams(enabled=True)), 7))
     first = [s for r in two for s in r.star_solutions if s.head == 0]
     assert [s.q_bi_wxyz.tolist() for r in one for s in r.star_solutions] == [s.q_bi_wxyz.tolist() for s in first]
@@ -104,7 +105,7 @@ def test_perfect_suite_reads_the_truth():
     sc = scenario(gyro=GyroParams(perfect=True), magnetometer=MagnetometerParams(perfect=True),
                   sun_sensor=SunSensorParams(perfect=True),
                   star_tracker=StarTrackerParams(enabled=True, perfect=True))
-    r = SensorSuite(sc, 0).read(
+    r = sensor_suite(sc, 0).read(
         t_s=0.0, omega_body_rad_s=np.array([1e-3, 0, 0]), b_body_t=B_BODY_T, sun_body=np.array([0.0, 0.8, -0.6]),
         eclipse=False, wheel_speed_rad_s=2.0, dt_s=0.1, rot_bi=np.eye(3), nadir_body=np.array([0.0, 0.0, 1.0]),
         earth_angular_radius_rad=1.2, dipole_body_am2=DIPOLE)
@@ -178,9 +179,9 @@ def test_params_round_trip_through_the_scenario_loader():
 
 def test_a_third_head_has_its_own_stream_and_shifts_neither_of_the_others():
     # Head 3 is child 5 of SeedSequence(seed): heads 1 and 2 read the same with it fitted or not.
-    two = run(SensorSuite(scenario(star_tracker=StarTrackerParams(enabled=True),
+    two = run(sensor_suite(scenario(star_tracker=StarTrackerParams(enabled=True),
                                    star_tracker_2=SecondStarTrackerParams(enabled=True)), 7))
-    three = run(SensorSuite(scenario(star_tracker=StarTrackerParams(enabled=True),
+    three = run(sensor_suite(scenario(star_tracker=StarTrackerParams(enabled=True),
                                      star_tracker_2=SecondStarTrackerParams(enabled=True),
                                      star_tracker_3=ThirdStarTrackerParams(enabled=True)), 7))
     for head in (0, 1):
@@ -193,3 +194,13 @@ def test_a_third_head_has_its_own_stream_and_shifts_neither_of_the_others():
     assert third[0].q_bi_wxyz.tolist() == alone.read(
         0.0, np.eye(3), np.zeros(3), np.array([0.0, 0.8, -0.6]), False, np.array([0.0, 0.0, 1.0]),
         1.2).q_bi_wxyz.tolist()
+
+
+def test_the_suite_is_built_from_its_own_sections():
+    # The component takes its sections, not the scenario: one section for each head, fitted or not.
+    sc = scenario(star_tracker=StarTrackerParams(enabled=True))
+    heads = (sc.star_tracker, sc.star_tracker_2, sc.star_tracker_3)
+    direct = run(SensorSuite(sc.gyro, sc.magnetometer, sc.sun_sensor, heads, 5))
+    assert all(same(a, b) for a, b in zip(direct, run(sensor_suite(sc, 5))))
+    with pytest.raises(ValueError, match="heads: 2 sections is not allowed"):
+        SensorSuite(sc.gyro, sc.magnetometer, sc.sun_sensor, heads[:2], 5)

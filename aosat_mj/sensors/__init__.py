@@ -33,7 +33,7 @@ from aosat_mj.sensors.star_tracker import (
     ARCSEC_RAD, STAR_TRACKER_SECTIONS, SecondStarTrackerParams, StarSolution, StarTracker, StarTrackerParams,
     ThirdStarTrackerParams,
 )
-from aosat_mj.sensors.suite import SensorSuite
+from aosat_mj.sensors.suite import SensorSuite, sensor_suite
 from aosat_mj.sensors.sun_sensor import SUN_SENSOR_KINDS, SunSensor, SunSensorParams
 
 __all__ = [
@@ -42,4 +42,5 @@ __all__ = [
     "STAR_TRACKER_SECTIONS", "SUN_SENSOR_KINDS", "Gyro", "GyroParams", "Magnetometer", "MagnetometerParams",
     "SecondStarTrackerParams", "SensorSuite", "StarSolution", "StarTracker", "StarTrackerParams", "SunSensor",
     "SunSensorParams", "ThirdStarTrackerParams", "dipole_coupling_t_per_am2", "mounting_matrix", "rotation_matrix",
+    "sensor_suite",
 ]

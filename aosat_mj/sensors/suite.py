@@ -12,9 +12,16 @@ from aosat_mj.sensors.sun_sensor import SunSensor
 from controllers.base import SensorReadings
 
 
-class SensorSuite:
-    """The gyro, magnetometer, Sun sensor and (optional) star-tracker heads of a scenario.
+def sensor_suite(scenario, seed: int) -> "SensorSuite":
+    """A scenario's sensors: its ``[gyro]``, ``[magnetometer]``, ``[sun_sensor]`` and star-tracker
+    head sections, seeded from ``seed``."""
+    return SensorSuite(scenario.gyro, scenario.magnetometer, scenario.sun_sensor, star_tracker_heads(scenario), seed)
 
+
+class SensorSuite:
+    """The gyro, magnetometer, Sun sensor and (optional) star-tracker heads, from their sections.
+
+    ``heads``: every head's section, fitted or not, in ``STAR_TRACKER_SECTIONS`` order.
     One stream per sensor is spawned from ``np.random.SeedSequence(seed)`` in a
     fixed order (gyro, magnetometer, Sun sensor, then the heads in
     ``STAR_TRACKER_SECTIONS`` order). A child of ``spawn(n)`` depends only on its
@@ -23,13 +30,16 @@ class SensorSuite:
     shift another's noise. A head is built only when enabled.
     """
 
-    def __init__(self, scenario, seed: int):
+    def __init__(self, gyro, magnetometer, sun_sensor, heads, seed: int):
+        if len(heads) != len(STAR_TRACKER_SECTIONS):
+            raise ValueError(f"heads: {len(heads)} sections is not allowed: expected one for each of "
+                             + ", ".join(STAR_TRACKER_SECTIONS))
         seeds = np.random.SeedSequence(seed).spawn(3 + len(STAR_TRACKER_SECTIONS))
-        self.gyro = Gyro(scenario.gyro, np.random.default_rng(seeds[0]))
-        self.magnetometer = Magnetometer(scenario.magnetometer, np.random.default_rng(seeds[1]))
-        self.sun_sensor = SunSensor(scenario.sun_sensor, np.random.default_rng(seeds[2]))
+        self.gyro = Gyro(gyro, np.random.default_rng(seeds[0]))
+        self.magnetometer = Magnetometer(magnetometer, np.random.default_rng(seeds[1]))
+        self.sun_sensor = SunSensor(sun_sensor, np.random.default_rng(seeds[2]))
         self.star_trackers = tuple(StarTracker(p, np.random.default_rng(seeds[3 + i]), head=i)
-                                   for i, p in enumerate(star_tracker_heads(scenario)) if p.enabled)
+                                   for i, p in enumerate(heads) if p.enabled)
 
     def read(self, *, t_s: float, omega_body_rad_s, b_body_t, sun_body, eclipse: bool,
              wheel_speed_rad_s: float, dt_s: float, rot_bi, nadir_body,
