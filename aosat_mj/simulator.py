@@ -118,7 +118,7 @@ class Simulator:
                                    < np.asarray(self.flight.coils.max_dipole_am2))
         seed = scenario.scenario.seed
         if aosat is None:
-            aosat = build_model(_payload(scenario), fuse=True)
+            aosat = build_model(_payload(scenario.regolith, seed), fuse=True)
         self.control_period_s = scenario.physics.control_period_s
         self.nstep = scenario.physics.steps_per_control
         self.wheel = scenario.reaction_wheel
@@ -497,11 +497,10 @@ class Simulator:
         return math.sqrt(wx * wx + wy * wy + wz * wz) + self._wheel_nutation_per_rad_s * abs(wheel_speed_rad_s)
 
 
-def _payload(scenario: Scenario):
-    """The regolith variant the scenario starts with."""
-    reg = scenario.regolith
+def _payload(reg, seed: int):
+    """The regolith variant ``[regolith]`` starts with (a loose bed's layout from ``seed``)."""
     if reg.state == "loose":
-        return reg.bed(scenario.scenario.seed)
+        return reg.bed(seed)
     if reg.state == "lumped":
         return LumpedRegolith(tuple(reg.position_body_m), reg.mass_kg)
     return StowedRegolith(reg.mass_kg)
