@@ -41,6 +41,15 @@ def test_a_world_flies_the_same_run_alone_and_among_63_others():
     assert len({r.summary["final_rate_rad_s"] for r in together}) == 64
 
 
+def test_the_batch_flies_the_same_runs_on_any_number_of_threads():
+    # MuJoCo's batch steps each simulation as mj_step would, whichever thread takes it.
+    rng = np.random.default_rng(2)
+    scenarios = [tumble(seed, 10.0, rpm=rng.uniform(-35.0, 35.0, 3).tolist()) for seed in range(6)]
+    one = fly_worlds([Simulator(s) for s in scenarios], nthread=1)
+    two = fly_worlds([Simulator(s) for s in scenarios], nthread=2)
+    assert all(same_run(a, b) for a, b in zip(one, two))
+
+
 def test_worlds_that_end_at_different_times_each_end_as_alone():
     scenarios = [tumble(1, 3.0), tumble(2, 11.0), tumble(3, 20.0),
                  load_scenario("detumble", duration_s=800.0, seed=4,
