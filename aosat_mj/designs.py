@@ -10,7 +10,9 @@ of them that meets requirements 1 and 2 (rates to 1e-3 rad/s, attitude to 1e-3 r
 in the whole mission (docs/mission.md): two heads on the spin axis meet them in
 steady pointing and in the spin, but the acquisition of the nominal attitude after
 a de-tumble can leave one in the Sun and the other by the Earth's limb; a third
-head on the zenith face closes that gap.
+head on the zenith face closes most of that gap. Its flight software also holds the
+spin axis on the orbit normal and waits, at the hand-over to nominal, until the
+attitude is known to 1e-3 rad (``_RECOMMENDED_FLIGHT``).
 
 Hardware, with the figures its data sheet gives (mass and power rounded; a
 team should check them against the revision it buys):
@@ -130,12 +132,19 @@ _TRADE = (
            3 * _HEAD_KG, 3 * _HEAD_W),
 )
 RECOMMENDED = "three-heads-sensitivity"
+# What the recommended design's flight software adds to the trade's suite (docs/mission.md): the
+# spin law holds the spin's momentum on the orbit normal, gently (a residual dipole along x
+# precesses it onto a head's Earth limb within a spin campaign; a hold ten times firmer fights
+# the loose bed's tilted major axis and grows the coning), and the hand-over to nominal waits
+# until the attitude is known to requirement 2's 1e-3 rad.
+_RECOMMENDED_FLIGHT = {"spin": {"axis_hold_per_s": 1.0 / 3000.0}, "mode_manager": {"handover_sigma3_rad": 1e-3}}
 
-#: Every design by name: the trade's, and "recommended" (the same settings as RECOMMENDED's).
+#: Every design by name: the trade's, and "recommended" (RECOMMENDED's suite and its flight software).
 DESIGNS: dict[str, Design] = {d.name: d for d in _TRADE}
-DESIGNS["recommended"] = Design("recommended", f"{RECOMMENDED}: " + DESIGNS[RECOMMENDED].summary,
-                                DESIGNS[RECOMMENDED].settings, DESIGNS[RECOMMENDED].mass_kg,
-                                DESIGNS[RECOMMENDED].power_w)
+DESIGNS["recommended"] = Design("recommended", f"{RECOMMENDED}: " + DESIGNS[RECOMMENDED].summary
+                                + "; the spin axis held on the orbit normal, the hand-over waiting for knowledge",
+                                _merge(DESIGNS[RECOMMENDED].settings, _RECOMMENDED_FLIGHT),
+                                DESIGNS[RECOMMENDED].mass_kg, DESIGNS[RECOMMENDED].power_w)
 DESIGN_NAMES = tuple(DESIGNS)
 
 
