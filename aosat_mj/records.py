@@ -148,6 +148,8 @@ PARTICLE_FIELDS: dict[str, Field] = {
     "particles_body_m": Field((None, 3), "particle centres, body axes from the bus origin [m]",
                               np.float32),
     "particles_speed_rel_m_s": Field((None,), "particle speed relative to the bus [m/s]", np.float32),
+    "particles_vel_rel_body_m_s": Field((None, 3), "particle velocity relative to the bus, body axes [m/s]",
+                                        np.float32),
 }
 
 FIELDS: dict[str, Field] = {**STEP_FIELDS, **DERIVED_FIELDS, **PARTICLE_FIELDS}
@@ -163,21 +165,23 @@ def allocate(n_rows: int) -> dict[str, np.ndarray]:
 
 
 class ParticleSamples:
-    """The loose bed's particle samples, preallocated: (rows, P, 3) positions and (rows, P) speeds."""
+    """The loose bed's particle samples, preallocated: (rows, P, 3) positions and velocities."""
 
     def __init__(self, n_records: int, n_particles: int):
         self.stride = max(PARTICLE_STRIDE_MIN, math.ceil(n_records / PARTICLE_SAMPLES_MAX))
         rows = n_records // self.stride + 2 if n_particles else 0
         self._pos = np.full((rows, n_particles, 3), np.nan, dtype=np.float32)
         self._speed = np.full((rows, n_particles), np.nan, dtype=np.float32)
+        self._vel = np.full((rows, n_particles, 3), np.nan, dtype=np.float32)
         self._index: list[int] = []
 
     def due(self, i_rec: int, last: bool) -> bool:
         return i_rec % self.stride == 0 or last
 
-    def add(self, i_rec: int, pos_body_m: np.ndarray, speed_m_s: np.ndarray) -> None:
+    def add(self, i_rec: int, pos_body_m: np.ndarray, vel_rel_body_m_s: np.ndarray,
+            speed_m_s: np.ndarray) -> None:
         n = len(self._index)
-        self._pos[n], self._speed[n] = pos_body_m, speed_m_s
+        self._pos[n], self._vel[n], self._speed[n] = pos_body_m, vel_rel_body_m_s, speed_m_s
         self._index.append(i_rec)
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -186,7 +190,7 @@ class ParticleSamples:
         if not n:
             return {}
         return {"particles_record_index": np.array(self._index), "particles_body_m": self._pos[:n],
-                "particles_speed_rel_m_s": self._speed[:n]}
+                "particles_speed_rel_m_s": self._speed[:n], "particles_vel_rel_body_m_s": self._vel[:n]}
 
 
 # ---------------------------------------------------------------- derived records

@@ -33,7 +33,7 @@ LAYERS = {
     "physics": ("physics",),
     "configuration": ("config", "flight_config", "scenario_keys"),
     "composition": ("plugins", "oracle", "flight_software", "loading"),
-    "loop": ("simulator", "worlds", "summary", "consistency"),
+    "loop": ("simulator", "worlds", "summary", "consistency", "science"),
     "outputs": ("outputs",),
     "applications": ("apps", "__main__", "batch", "report", "reference", ""),
 }

@@ -133,7 +133,10 @@ def test_loose_bed_is_recorded_for_rerun(tmp_path):
     sim = Simulator(load_scenario(_release_scenario(tmp_path)))
     rec = sim.run().records
     index, pos, speed = rec["particles_record_index"], rec["particles_body_m"], rec["particles_speed_rel_m_s"]
-    assert pos.shape == (len(index), 60, 3) and speed.shape == (len(index), 60)
+    vel = rec["particles_vel_rel_body_m_s"]
+    assert pos.shape == vel.shape == (len(index), 60, 3) and speed.shape == (len(index), 60)
+    # The velocity's magnitude is the speed, to float32's rounding (its components are rounded first).
+    np.testing.assert_allclose(np.linalg.norm(vel.astype(float), axis=-1), speed, rtol=1e-6, atol=1e-12)
     assert rec["t_s"][index[0]] == pytest.approx(1.0)  # from the release on
     assert np.max(speed[0]) < 1e-12
     assert np.all(sim.aosat.chamber.contains(pos[0], 0.99 * sim.aosat.particle_radii_m))
@@ -147,7 +150,7 @@ def test_loose_bed_is_recorded_for_rerun(tmp_path):
     write_rrd(path, rec, rerun_geometry(sim.aosat))
     temporal = {c.entity_path.lstrip("/") for c in RrdReader(path).stream().collect().stream()
                 if not c.is_static}
-    assert "world/body/particles" in temporal
+    assert {"world/body/particles", "world/body/gravity/field", "world/body/gravity/grains"} <= temporal
 
 
 def test_a_loose_bed_keeps_the_physics_clock_on_the_control_clock():

@@ -81,6 +81,8 @@ _EXAMPLES = {
              "  aosat-mj batch pointing-mc --out pointing/ --workers 8 --set flight.field_degree=1\n"
              "  aosat-mj batch pointing-mc --out pointing/ --resume",
     "report": "examples:\n  aosat-mj report mc/\n  aosat-mj report mc/ --out mc/report --quiet",
+    "gravity": "examples:\n  aosat-mj run spin-loose --format npz --full-rate --out spin/\n  aosat-mj gravity spin/\n"
+               "  aosat-mj gravity spin/ --out spin/gravity --spacing-mm 5",
     "scenarios": "example:\n  aosat-mj scenarios",
     "sweeps": "example:\n  aosat-mj sweeps",
 }
@@ -98,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"aosat-mj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for add in (_add_info, _add_run, _add_batch, _add_report):
+    for add in (_add_info, _add_run, _add_batch, _add_report, _add_gravity):
         add(sub)
     scenarios = _add(sub, "scenarios", "list the shipped scenarios")
     scenarios.set_defaults(func=_cmd_scenarios)
@@ -187,6 +189,19 @@ def _add_report(sub) -> None:
                         help="write report.md, report.json and report_*.png here (default: DIR)")
     report.add_argument("--quiet", action="store_true", help="write the files only; print nothing")
     report.set_defaults(func=_cmd_report)
+
+
+def _add_gravity(sub) -> None:
+    gravity = _add(sub, "gravity", "the apparent gravity over the chamber of a flown run: magnitude, "
+                                   "uniformity, floor angle, the asteroid-like region, per spin phase")
+    gravity.add_argument("directory", metavar="RUN_DIR", help="a run folder (aosat-mj run ... --out RUN_DIR; "
+                                                              "--format npz keeps the grains)")
+    gravity.add_argument("--out", default=None, metavar="OUT",
+                         help="write gravity.md, gravity.json and gravity_*.png here (default: RUN_DIR)")
+    gravity.add_argument("--spacing-mm", type=_number, default=10.0, metavar="MM",
+                         help="grid spacing over the chamber [mm] (default 10)")
+    gravity.add_argument("--quiet", action="store_true", help="write the files only; print nothing")
+    gravity.set_defaults(func=_cmd_gravity)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -356,6 +371,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from aosat_mj.report import report_command
 
     return report_command(args.directory, args.out, args.quiet)
+
+
+def _cmd_gravity(args: argparse.Namespace) -> int:
+    from aosat_mj.apps.gravity_page import gravity_page
+
+    gravity_page(args.directory, args.out, args.spacing_mm * 1e-3, args.quiet)
+    return 0
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:

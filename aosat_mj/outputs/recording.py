@@ -45,6 +45,24 @@ def flatten_records(records: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {column: data for name, values in records.items() for column, _, data in _components(name, values)}
 
 
+def unflatten_records(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The records of a flat table (``flatten_records``) as arrays of their schema's shapes.
+
+    A column the schema does not know is kept as it is.
+    """
+    out, used = {}, set()
+    for name, known in FIELDS.items():
+        if name in columns:
+            out[name] = np.asarray(columns[name])
+            used.add(name)
+        elif known.components and all(f"{name}_{c}" in columns for c in known.components):
+            names = [f"{name}_{c}" for c in known.components]
+            out[name] = np.stack([columns[n] for n in names], axis=-1).reshape(-1, *known.shape)
+            used.update(names)
+    out.update({k: np.asarray(v) for k, v in columns.items() if k not in used})
+    return out
+
+
 class OutputError(OSError):
     """A file could not be written: ``cannot write PATH: [Errno N] reason``, one line.
 

@@ -30,6 +30,8 @@ Entity tree
     world/body/principal_axes Arrows3D: minor, intermediate, major axis of the
                               system inertia, from the system CoM (needs com_body_m)
     world/body/particles      Points3D: regolith particles, coloured by speed
+    world/body/gravity/field  Arrows3D: the apparent gravity on a grid in the chamber (loose bed)
+    world/body/gravity/grains Points3D: the grains, coloured by the gravity each feels
     world/body/b_field        Arrows3D: B direction, fixed length, |B| in the label
     world/body/sun            Arrows3D: Sun direction, empty (hidden) in eclipse
     world/body/nadir          Arrows3D: nadir direction
@@ -81,6 +83,7 @@ from aosat_mj.errors import one_line
 from aosat_mj.outputs.recording import atomic_write
 from aosat_mj.records import STEP_CHANGE_KEYS, change_rows
 from aosat_mj.outputs.rerun_estimation import log_estimation
+from aosat_mj.outputs.rerun_gravity import log_gravity
 from aosat_mj.outputs.rerun_scene import ColumnWriter, log_3d, log_geometry, time_column
 from aosat_mj.outputs.rerun_style import (
     DISTURBANCE_SERIES, MAX_FRAMES_3D, MAX_SERIES_POINTS, MOMENTUM_SERIES, PRINCIPAL_AXES_STYLE, RECORD_SHAPES,
@@ -319,6 +322,7 @@ def rrd_writer(records: Mapping[str, np.ndarray], geometry: Mapping, *, applicat
                         series_indices(arrays, n, max_series_points or n))
             log_geometry(w, geometry, scale_m)
             log_3d(w, arrays, geometry, scale_m)
+            log_gravity(w, arrays, geometry)
             _log_series(w, arrays, mode_names)
             rec.send_blueprint(blueprint(w.paths), make_active=True, make_default=True)
             rec.flush()

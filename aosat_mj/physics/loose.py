@@ -100,9 +100,9 @@ class LoosePhysics(WorldPhysics):
         rot = self.data.xmat[self.aosat.bus_body_id].reshape(3, 3)
         return matmul(self._grains_from_bus_world(), rot)
 
-    def particles_body_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Grain centres from the bus origin [m, B] (P, 3), and their speed relative to the bus
-        [m/s] (P,), at the current kinematics."""
+    def particles_body_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Grain centres from the bus origin [m, B] (P, 3), their velocity relative to the bus
+        [m/s, B] (P, 3) and its magnitude [m/s] (P,), at the current kinematics."""
         m, d, a = self.model, self.data, self.aosat
         rot = d.xmat[a.bus_body_id].reshape(3, 3)
         rel = self._grains_from_bus_world()
@@ -112,7 +112,7 @@ class LoosePhysics(WorldPhysics):
         dofs = m.jnt_dofadr[m.body_jntadr[a.particle_body_ids]][:, None] + np.arange(3)
         v = d.qvel[dofs]  # free joints: linear velocity of each centre, world axes
         v_rel = v - v_bus - cross_rows(np.broadcast_to(omega_world, rel.shape), rel)
-        return matmul(rel, rot), np.linalg.norm(v_rel, axis=1)
+        return matmul(rel, rot), matmul(v_rel, rot), np.linalg.norm(v_rel, axis=1)
 
     def sample_particles(self, particles, i_rec: int, last: bool) -> None:
         """Add the grains' state to ``particles`` (``records.ParticleSamples``) where it is due."""
