@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from aosat_mj.rotations import quat_to_matrix_wxyz
+
 
 def spherical_damper_roots(inertia_transverse_kgm2: float, inertia_spin_kgm2: float, damper_inertia_kgm2: float,
                            damping_nms: float, spin_rate_rad_s: float) -> np.ndarray:
@@ -74,3 +76,47 @@ def nutation_angle_rad(h_eci_nms, axis_eci) -> np.ndarray:
 def exponential_rate(t_s, values) -> float:
     """The least-squares slope of ln(values) against t [1/s]: a growth (> 0) or decay rate."""
     return float(np.polyfit(np.asarray(t_s, dtype=float), np.log(np.asarray(values, dtype=float)), 1)[0])
+
+
+def spin_axis_summary(records, axis: int, start_s: float = 0.0) -> dict:
+    """How a spin about body axis ``axis`` (0, 1, 2: x, y, z) fared, from a run's records.
+
+    - ``nutation_deg``: the axis from the momentum H at ``start_s`` and at the end;
+    - ``rate_per_s``: its growth (> 0) or decay rate, fitted over the records from
+      ``start_s`` until it first passes 45 deg (where the small-angle theory ends);
+    - ``dissipation_w``: the bed's mean dissipated power over that window, and
+      ``energy_dissipated_j`` its total over the run;
+    - ``energy_sink_rate_per_s``: what the energy-sink estimate makes of that power
+      (``energy_sink_rate``, with the window's mean moments; an upper bound where some
+      of the power is the bed settling rather than sloshing with the nutation);
+    - ``final_axis``: the body axis nearest H at the end and its angle from H [deg].
+    """
+    t = np.asarray(records["t_s"], dtype=float)
+    rot = quat_to_matrix_wxyz(np.asarray(records["q_bi_wxyz"], dtype=float))
+    h = np.asarray(records["h_total_eci_nms"], dtype=float)
+    theta = nutation_angle_rad(h, rot[:, :, axis])
+    begin = int(np.searchsorted(t, start_s))
+    past = np.flatnonzero(theta[begin:] > np.pi / 4)
+    end = begin + (int(past[0]) if len(past) else len(t) - begin)
+    window = slice(begin, max(end, begin + 2))
+    dissipated = np.asarray(records["energy_dissipated_bed_j"], dtype=float)
+    span_s = t[window][-1] - t[window][0]
+    power = (dissipated[window][-1] - dissipated[window][0]) / span_s if span_s > 0 else float("nan")
+    inertia = np.mean(np.asarray(records["inertia_body_kgm2"], dtype=float)[window], axis=0)
+    others = [k for k in range(3) if k != axis]
+    i_t = float(np.mean([inertia[k, k] for k in others]))
+    theta_rms = float(np.sqrt(np.mean(theta[window] ** 2)))
+    angles = [nutation_angle_rad(h[-1], rot[-1, :, k]) for k in range(3)]
+    near = int(np.argmin([min(a, np.pi - a) for a in angles]))
+    return {
+        "nutation_deg": [float(np.degrees(theta[begin])), float(np.degrees(theta[-1]))],
+        "rate_per_s": exponential_rate(t[window], theta[window]),
+        "fit_window_s": [float(t[window][0]), float(t[window][-1])],
+        "dissipation_w": float(power),
+        "energy_dissipated_j": float(dissipated[-1]),
+        "energy_sink_rate_per_s": float(energy_sink_rate(power, np.mean(np.linalg.norm(h[window], axis=1)),
+                                                         theta_rms, float(inertia[axis, axis]), i_t)),
+        "moments_kgm2": [float(inertia[k, k]) for k in range(3)],
+        "final_axis": "xyz"[near],
+        "final_axis_from_h_deg": float(np.degrees(min(angles[near], np.pi - angles[near]))),
+    }
