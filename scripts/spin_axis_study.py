@@ -16,6 +16,8 @@ start. Disturbances are off, so that the bed is the only sink.
 - ``bias``: passive, with the wheel at 1000 rpm, 2.5e-3 N m s along x (the momentum
   bias of a gyrostat).
 - ``flight``: the shipped flight software in spin mode (its law spins about x).
+- ``active``: the coils' nutation damper (``controllers.nutation_damper``) as the
+  whole controller, k_n = ``DAMPER_GAIN_PER_S`` about the spin axis.
 - ``still``: no transverse rate, for the bed's own settling power under the spin alone.
 
 Per case, from ``aosat_mj.science.nutation.spin_axis_summary`` after the first
@@ -41,13 +43,16 @@ from aosat_mj.simulator import Simulator
 SETTLE_S = 120.0
 TRANSVERSE = 0.02  # of the spin rate, on the next axis
 WHEEL_BIAS_RPM = 1000.0
+DAMPER_GAIN_PER_S = 3e-3  # about a 5-minute decay, a few per cent of the coils' dipole
+TRANSVERSE_MOMENT_KGM2 = 0.034  # about z: J_xx, J_yy with the bed loose
 # (axis, kind, regolith mass [kg], grains, seed)
 STUDY = ([(a, "passive", 0.25, 100, s) for a in "xyz" for s in (0, 1, 2)]
          + [("z", "still", 0.25, 100, 0), ("x", "still", 0.25, 100, 0)]
          + [("z", "passive", m, 100, 0) for m in (0.15, 0.35)]
          + [("z", "passive", 0.25, n, 0) for n in (50, 200)]
          + [("x", "bias", 0.25, 100, 0), ("y", "bias", 0.25, 100, 0)]
-         + [(a, "flight", 0.25, 100, 0) for a in "xyz"])
+         + [(a, "flight", 0.25, 100, 0) for a in "xyz"]
+         + [("z", "active", 0.25, 100, s) for s in (0, 1, 2)])
 
 
 def overrides(axis: str, kind: str, mass_kg: float, count: int) -> list[str]:
@@ -61,6 +66,10 @@ def overrides(axis: str, kind: str, mass_kg: float, count: int) -> list[str]:
            "disturbances.drag=false", "disturbances.srp=false"]
     if kind == "flight":
         return out + ['controller.type="acs"', 'initial.mode="spin"']
+    if kind == "active":
+        return out + ['controller.type="python"', 'controller.factory="controllers.nutation_damper:make"',
+                      f"controller.parameters=[{k}, {DAMPER_GAIN_PER_S}, {TRANSVERSE_MOMENT_KGM2}]",
+                      'initial.mode="off"']
     out += ['controller.type="off"', 'initial.mode="off"']
     if kind == "bias":
         out.append(f"initial.wheel_speed_rpm={WHEEL_BIAS_RPM}")
@@ -77,6 +86,8 @@ def run_case(axis: str, kind: str, mass_kg: float, count: int, seed: int, durati
            "command": "aosat-mj run tumble --seed {} --duration {} ".format(seed, duration_s)
                       + " ".join(f"--set '{s}'" for s in sets)}
     out.update(spin_axis_summary(rec, k, start_s=min(SETTLE_S, 0.5 * duration_s)))
+    dipole = np.linalg.norm(rec["dipole_cmd_body_am2"], axis=1)
+    out["dipole_mean_am2"], out["dipole_p99_am2"] = float(np.mean(dipole)), float(np.percentile(dipole, 99))
     rot = quat_to_matrix_wxyz(rec["q_bi_wxyz"])
     theta = np.degrees(nutation_angle_rad(rec["h_total_eci_nms"], rot[:, :, k]))
     rows = np.unique(np.linspace(0, len(theta) - 1, 400).round().astype(int))
@@ -109,6 +120,7 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=7200.0, help="simulated time per case [s] (7200)")
     parser.add_argument("--workers", type=int, default=2, help="processes (2)")
     parser.add_argument("--quick", action="store_true", help="one passive case per axis, 20 grains, 60 s")
+    parser.add_argument("--kinds", default=None, help="fly only these kinds, comma-separated (e.g. active)")
     parser.add_argument("--figure", default=None, help="also draw the nutation angles here (needs matplotlib)")
     args = parser.parse_args(argv)
     if not (args.duration > 0 and np.isfinite(args.duration)) or args.workers < 1:
@@ -116,6 +128,8 @@ def main(argv=None) -> int:
               "expected a time > 0 s and an integer >= 1", file=sys.stderr)
         return 2
     cases, duration = STUDY, args.duration
+    if args.kinds:
+        cases = [c for c in cases if c[1] in args.kinds.split(",")]
     if args.quick:
         cases, duration = [(a, "passive", 0.25, 20, 0) for a in "xyz"], 60.0
     with ProcessPoolExecutor(max_workers=args.workers) as pool:

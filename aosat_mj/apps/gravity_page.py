@@ -128,7 +128,9 @@ def gravity_page(run_dir, out=None, spacing_m: float = 0.01, quiet: bool = False
     grains_rows, grains_field = records.get("particles_record_index"), None
     if grains_rows is not None and "particles_vel_rel_body_m_s" in records:
         grains_field = from_records(records)[1]
-    result = {"run": str(run_dir), "spacing_m": spacing_m, "tolerance": TOLERANCE, "phases": {}}
+    head = scenario.get("scenario", {}) if isinstance(scenario.get("scenario"), dict) else {}
+    result = {"run": f"{head.get('name', run_dir.name)}, seed {head.get('seed', '?')}", "spacing_m": spacing_m,
+              "tolerance": TOLERANCE, "phases": {}}
     maps, target, where = {}, None, None
     steady = phases["steady spin"]
     if len(steady):  # the design field: the steady spin's at the bed's centre
@@ -160,7 +162,9 @@ def _select(field: ApparentGravity, keep: np.ndarray) -> ApparentGravity:
 def _markdown(result: dict) -> str:
     lines = [f"# Apparent gravity in the chamber: {result['run']}", "",
              f"Grid {result['spacing_m'] * 1e3:g} mm; asteroid-like within {result['tolerance']:.0%} of the steady "
-             f"spin's field at the bed's centre; floor: the {result['floor']} wall.", "",
+             f"spin's field at the bed's centre; floor: the {result['floor']} wall. Ranges are over each "
+             "phase's records; the floor angle is the largest within the asteroid-like region; the grains' "
+             "columns are medians and 99th percentiles over the grains and records.", "",
              "| phase | records | bed centre [milli-g] | chamber [milli-g] | usable share | floor angle there "
              "[deg] | grains [milli-g] | Coriolis p99 | Euler p99 |", "|---|---|---|---|---|---|---|---|---|"]
 
