@@ -95,6 +95,28 @@ def run_case(axis: str, kind: str, mass_kg: float, count: int, seed: int, durati
     return out
 
 
+def placement(z_m: float = 0.13) -> list[dict]:
+    """The tie against where the payload sits: a 0.25 kg point mass at (x, y, z_m) in the chamber.
+
+    Per place: J_xx - J_yy [kg m^2] and the major axis's tilt from body x [deg] (about z),
+    of the rigid spacecraft (``mass_properties``; the paper's placement method, Eqs. 4-7).
+    """
+    from aosat_mj.physics.model import LumpedRegolith, build_model, mass_properties
+
+    out = []
+    for x_m in (0.0, 0.01, 0.02, 0.045):
+        for y_m in (0.0, 0.01, 0.02, 0.045):
+            props = mass_properties(build_model(LumpedRegolith((x_m, y_m, z_m))))
+            j = props.inertia_body_kgm2
+            moments, axes = np.linalg.eigh(j)
+            major = axes[:, 2]
+            out.append({"position_body_m": [x_m, y_m, z_m], "jxx_minus_jyy_kgm2": float(j[0, 0] - j[1, 1]),
+                        "jxy_kgm2": float(j[0, 1]),
+                        "major_axis_tilt_deg": float(np.degrees(np.arctan2(np.hypot(major[1], major[2]),
+                                                                           abs(major[0]))))})
+    return out
+
+
 def figure(cases: list[dict], path: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -136,7 +158,7 @@ def main(argv=None) -> int:
         rows = list(pool.map(run_case, *zip(*cases), [duration] * len(cases)))
     if args.figure:
         figure(rows, args.figure)
-    print(json.dumps({"study": "spin axis", "duration_s": duration, "cases": rows}))
+    print(json.dumps({"study": "spin axis", "duration_s": duration, "cases": rows, "placement": placement()}))
     return 0
 
 
