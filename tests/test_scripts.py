@@ -208,3 +208,18 @@ def test_bench_forms_measures_the_forms_it_has_on_the_same_arithmetic():
     assert measured | set(report["unavailable"]) == {"reference", "numpy", "numba", "jax"}
     assert all(0 <= diff < 1e-12 for diff in report["agreement"].values())
     assert all(v > 0 for form in report["per_world_step_us"].values() for v in form.values())
+
+
+def test_spin_axis_study_quick_prints_json(tmp_path):
+    report = json.loads(run(str(SCRIPTS / "spin_axis_study.py"), "--quick", "--figure", str(tmp_path / "n.png")).stdout)
+    assert [c["axis"] for c in report["cases"]] == ["x", "y", "z"] and (tmp_path / "n.png").exists()
+    assert all(c["error"] is None and c["final_axis"] == c["axis"] for c in report["cases"])
+    # A 2 % transverse rate nutates z by about 0.02 x 5.3 rad (J_t / J_z = 5.3): 6 deg.
+    z = report["cases"][2]
+    assert 5.0 < z["nutation_deg"][0] < 6.5
+    # A payload 2 cm off centre along x hands the major axis to y.
+    off = next(p for p in report["placement"] if p["position_body_m"][:2] == [0.02, 0.0])
+    assert off["jxx_minus_jyy_kgm2"] < 0.0 and off["major_axis_tilt_deg"] == 90.0
+    bad = subprocess.run([sys.executable, str(SCRIPTS / "spin_axis_study.py"), "--duration", "-1"],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--duration = -1.0" in bad.stderr.splitlines()[-1]
