@@ -88,6 +88,7 @@ class DespinGains(_RateGains):
     inertia_xx_kgm2: float | None = None
 
     _section: ClassVar[str] = "despin"
+    axis_hold_per_s: ClassVar[float] = 0.0  # the de-spin holds no axis: it stops the spin
 
 
 @dataclass(frozen=True)
@@ -257,7 +258,7 @@ class SpinControl:
         if self._ramp and self._j is None:
             reject(gains._section, "inertia_xx_kgm2", None,
                    "the nominal J_xx >= 0 kg m^2 of the ramp's feed-forward (0: none)")
-        hold = getattr(gains, "axis_hold_per_s", 0.0)
+        hold = gains.axis_hold_per_s
         self._hold = None  # (k_h [1/s], J (3,) [kg m^2]) where the axis is held
         if hold > 0.0:
             j = gains.axis_hold_inertia_kgm2
