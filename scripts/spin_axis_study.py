@@ -13,6 +13,8 @@ start. Disturbances are off, so that the bed is the only sink.
 - ``passive``: actuators off (controller.type = "off"). The wheel's rotor is free on
   its bearing, so it keeps its own spin about x: its 2.4e-5 kg m^2 leaves the bus's
   effective moment about x, 0.07 % of it, a third of x's 0.2 % lead over y.
+- ``held``: passive, the wheel held at rest on the bus by its motor (``WheelHold``,
+  the whole controller; coils off): the rigid bus with its full J_xx.
 - ``bias``: passive, with the wheel at 1000 rpm, 2.5e-3 N m s along x (the momentum
   bias of a gyrostat).
 - ``flight``: the shipped flight software in spin mode (its law spins about x).
@@ -32,6 +34,7 @@ import argparse
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
@@ -39,6 +42,7 @@ from aosat_mj.loading import load_scenario
 from aosat_mj.rotations import quat_to_matrix_wxyz
 from aosat_mj.science.nutation import nutation_angle_rad, spin_axis_summary
 from aosat_mj.simulator import Simulator
+from controllers.base import ActuatorCommand
 
 SETTLE_S = 120.0
 TRANSVERSE = 0.02  # of the spin rate, on the next axis
@@ -51,8 +55,24 @@ STUDY = ([(a, "passive", 0.25, 100, s) for a in "xyz" for s in (0, 1, 2)]
          + [("z", "passive", m, 100, 0) for m in (0.15, 0.35)]
          + [("z", "passive", 0.25, n, 0) for n in (50, 200)]
          + [("x", "bias", 0.25, 100, 0), ("y", "bias", 0.25, 100, 0)]
+         + [(a, "held", 0.25, 100, 0) for a in "xyz"]
          + [(a, "flight", 0.25, 100, 0) for a in "xyz"]
          + [("z", "active", 0.25, 100, s) for s in (0, 1, 2)])
+
+
+class WheelHold:
+    """The wheel's motor holds the rotor at rest on the bus: tau_bus = k omega_w, coils off.
+
+    k = 2.39e-5 N m s, the rotor's axial moment over 1 s: a one-second time constant.
+    """
+
+    def __call__(self, nav, mode=None) -> ActuatorCommand:
+        return ActuatorCommand(dipole_body_am2=np.zeros(3), wheel_torque_bus_nm=2.39e-5 * nav.wheel_speed_rad_s)
+
+
+def make_wheel_hold(scenario) -> WheelHold:
+    """The factory of ``controller.factory`` for the ``held`` cases."""
+    return WheelHold()
 
 
 def overrides(axis: str, kind: str, mass_kg: float, count: int) -> list[str]:
@@ -66,6 +86,9 @@ def overrides(axis: str, kind: str, mass_kg: float, count: int) -> list[str]:
            "disturbances.drag=false", "disturbances.srp=false"]
     if kind == "flight":
         return out + ['controller.type="acs"', 'initial.mode="spin"']
+    if kind == "held":
+        return out + ['controller.type="python"', f'controller.factory="{Path(__file__).resolve()}:make_wheel_hold"',
+                      'initial.mode="off"']
     if kind == "active":
         return out + ['controller.type="python"', 'controller.factory="controllers.nutation_damper:make"',
                       f"controller.parameters=[{k}, {DAMPER_GAIN_PER_S}, {TRANSVERSE_MOMENT_KGM2}]",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -211,8 +212,10 @@ def test_bench_forms_measures_the_forms_it_has_on_the_same_arithmetic():
 
 
 def test_spin_axis_study_quick_prints_json(tmp_path):
-    report = json.loads(run(str(SCRIPTS / "spin_axis_study.py"), "--quick", "--figure", str(tmp_path / "n.png")).stdout)
-    assert [c["axis"] for c in report["cases"]] == ["x", "y", "z"] and (tmp_path / "n.png").exists()
+    figure = ["--figure", str(tmp_path / "n.png")] if importlib.util.find_spec("matplotlib") else []
+    report = json.loads(run(str(SCRIPTS / "spin_axis_study.py"), "--quick", *figure).stdout)
+    assert [c["axis"] for c in report["cases"]] == ["x", "y", "z"]
+    assert (tmp_path / "n.png").exists() == bool(figure)
     assert all(c["error"] is None and c["final_axis"] == c["axis"] for c in report["cases"])
     # A 2 % transverse rate nutates z by about 0.02 x 5.3 rad (J_t / J_z = 5.3): 6 deg.
     z = report["cases"][2]
