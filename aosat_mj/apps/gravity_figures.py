@@ -7,10 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from aosat_mj.science.chamber_map import GravityMap
+from aosat_mj.constants import STANDARD_GRAVITY_M_S2 as G0_M_S2
+from aosat_mj.science.chamber_map import TOLERANCE, GravityMap
 
-_G0_M_S2 = 9.80665
-_TOLERANCE = 0.1
 
 
 def _plane(gmap: GravityMap):
@@ -35,7 +34,7 @@ def slices_figure(maps: dict[str, GravityMap], plt):
     fig, axes = plt.subplots(len(maps), 3, figsize=(11, 3.6 * len(maps)), squeeze=False)
     for row, (name, gmap) in zip(axes, maps.items()):
         keep, ny, nz, ey, ez = _plane(gmap)
-        panels = ((np.median(gmap.magnitude_m_s2[:, keep], axis=0) / _G0_M_S2 * 1e3, "|g| [milli-g]", "viridis"),
+        panels = ((np.median(gmap.magnitude_m_s2[:, keep], axis=0) / G0_M_S2 * 1e3, "|g| [milli-g]", "viridis"),
                   (np.median(gmap.deviation[:, keep], axis=0), "|g - g_target| / |g_target|", "magma_r"),
                   (np.median(gmap.floor_angle_deg[:, keep], axis=0), "angle from the floor normal [deg]",
                    "cividis"))
@@ -45,7 +44,7 @@ def slices_figure(maps: dict[str, GravityMap], plt):
             vmax = 1.0 if "target" in label else None
             mesh = ax.pcolormesh(ey, ez, grid.T, cmap=cmap, vmin=0.0, vmax=vmax, shading="flat")
             centres_y, centres_z = 0.5 * (ey[1:] + ey[:-1]), 0.5 * (ez[1:] + ez[:-1])
-            ax.contour(centres_y, centres_z, deviation.T, levels=[_TOLERANCE], colors="white", linewidths=1.2)
+            ax.contour(centres_y, centres_z, deviation.T, levels=[TOLERANCE], colors="white", linewidths=1.2)
             ax.plot(gmap.reference_body_m[1] * 1e3, gmap.reference_body_m[2] * 1e3, "w+", ms=10)
             ax.set_aspect("equal")
             ax.set_xlabel("body y [mm]")
@@ -60,10 +59,10 @@ def time_figure(maps: dict[str, GravityMap], plt):
     """The field at the bed's centre [milli-g] and the asteroid-like share of the chamber, over the run."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
     for name, gmap in maps.items():
-        top.plot(gmap.t_s, np.linalg.norm(gmap.reference_m_s2, axis=1) / _G0_M_S2 * 1e3, ".-", ms=3, label=name)
-        bottom.plot(gmap.t_s, gmap.usable_fraction(_TOLERANCE), ".-", ms=3, label=name)
+        top.plot(gmap.t_s, np.linalg.norm(gmap.reference_m_s2, axis=1) / G0_M_S2 * 1e3, ".-", ms=3, label=name)
+        bottom.plot(gmap.t_s, gmap.usable_fraction(TOLERANCE), ".-", ms=3, label=name)
     top.set_ylabel("|g| at the bed's centre [milli-g]")
-    bottom.set_ylabel(f"share of the chamber within {_TOLERANCE:.0%}")
+    bottom.set_ylabel(f"share of the chamber within {TOLERANCE:.0%}")
     bottom.set_xlabel("time [s]")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)

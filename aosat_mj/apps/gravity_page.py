@@ -23,17 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from aosat_mj.constants import RAD_S_PER_RPM
+from aosat_mj.constants import RAD_S_PER_RPM, STANDARD_GRAVITY_M_S2 as G0_M_S2
 from aosat_mj.batch.results import read_json_object
 from aosat_mj.errors import ConfigError
 from aosat_mj.outputs import recording
 from aosat_mj.physics.model import chamber_from_spec, load_spec
-from aosat_mj.science.chamber_map import GravityMap, gravity_map
+from aosat_mj.science.chamber_map import TOLERANCE, GravityMap, grid_counts, gravity_map
 from aosat_mj.science.gravity import ApparentGravity, from_records
 from controllers.mode_manager import MODES
 
-G0_M_S2 = 9.80665  # standard gravity, for milli-g
-TOLERANCE = 0.1  # asteroid-like: within 10 % of the reference field
 ROWS_PER_PHASE = 120  # records each phase is mapped at, evenly spread
 SPUN_UP = 0.98  # the spin-up ends when the rate about x first reaches this share of the target
 MAX_GRID_POINTS = 200_000
@@ -114,7 +112,7 @@ def gravity_page(run_dir, out=None, spacing_m: float = 0.01, quiet: bool = False
     records = load_records(run_dir)
     scenario = read_json_object(run_dir / "scenario.json", "a run's scenario")
     chamber = chamber_from_spec(load_spec())
-    cells = np.prod(np.maximum(1, np.round((chamber.max_body_m - chamber.min_body_m) / spacing_m)))
+    cells = float(np.prod(grid_counts(chamber, spacing_m).astype(float)))
     smallest = (float(np.prod(chamber.max_body_m - chamber.min_body_m)) / MAX_GRID_POINTS) ** (1.0 / 3.0)
     if cells > MAX_GRID_POINTS:
         raise ConfigError(f"--spacing-mm = {spacing_m * 1e3:g} is not allowed: it makes {cells:.3g} grid points; "
@@ -132,10 +130,10 @@ def gravity_page(run_dir, out=None, spacing_m: float = 0.01, quiet: bool = False
     result = {"run": f"{head.get('name', run_dir.name)}, seed {head.get('seed', '?')}", "spacing_m": spacing_m,
               "tolerance": TOLERANCE, "phases": {}}
     maps, target, where = {}, None, None
-    steady = phases["steady spin"]
+    steady = _spread(phases["steady spin"], ROWS_PER_PHASE)
     if len(steady):  # the design field: the steady spin's at the bed's centre
-        held = gravity_map(records, chamber, spacing_m=0.1, rows=_spread(steady, ROWS_PER_PHASE))
-        target, where = np.median(held.reference_m_s2, axis=0), held.reference_body_m
+        where = np.mean(np.asarray(records["regolith_com_body_m"], dtype=float)[steady], axis=0)
+        target = np.median(from_records(records, where[None, :], steady)[1].total[:, 0, :], axis=0)
     for name, rows in phases.items():
         if not len(rows):
             continue

@@ -17,6 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 import rerun as rr
 
+from aosat_mj.constants import STANDARD_GRAVITY_M_S2 as G0_M_S2
 from aosat_mj.outputs.rerun_scene import ColumnWriter, time_column
 from aosat_mj.outputs.rerun_style import speed_colors_rgb
 from aosat_mj.physics.bed import Chamber
@@ -26,7 +27,6 @@ from aosat_mj.science.gravity import from_records
 GRID_SPACING_M = 0.03  # 3 x 3 x 7 arrows in the 9 x 9 x 20 cm chamber
 ARROW_MAX_M = 0.025
 _NEEDED = ("t_s", "omega_bi_body_rad_s", "com_body_m", "q_bi_wxyz", "r_eci_m")
-_G0_M_S2 = 9.80665
 
 
 def log_gravity(w: ColumnWriter, a: Mapping[str, np.ndarray], geometry: Mapping) -> None:
@@ -62,7 +62,7 @@ def _log_grains(w: ColumnWriter, a: Mapping[str, np.ndarray]) -> None:
     colors = speed_colors_rgb(felt, top if top > 0.0 else 1.0).reshape(m * p, 3)
     rows = np.asarray(a["particles_record_index"], dtype=np.int64)
     w.rec.log("world/body/gravity/grains", rr.Points3D.from_fields(
-        radii=[0.0016], labels=[f"gravity felt, 0 to {top / _G0_M_S2 * 1e3:.3g} milli-g"]), static=True, strict=True)
+        radii=[0.0016], labels=[f"gravity felt, 0 to {top / G0_M_S2 * 1e3:.3g} milli-g"]), static=True, strict=True)
     columns = rr.Points3D.columns(positions=np.asarray(a["particles_body_m"], np.float32).reshape(m * p, 3),
                                   colors=colors)
     w.rec.send_columns("world/body/gravity/grains", indexes=[time_column(w.t_ns[rows])],

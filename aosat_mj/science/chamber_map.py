@@ -23,27 +23,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from aosat_mj.physics.bed import Chamber
+from aosat_mj.records import angle_deg
 from aosat_mj.science.gravity import from_records
 
-# The six walls' outward normals, body axes: -x, +x, -y, +y, -z, +z.
-_WALL_NORMALS = np.concatenate([-np.eye(3), np.eye(3)])[[0, 3, 1, 4, 2, 5]]
+# The six walls' outward normals, body axes, and their names.
+_WALL_NORMALS = np.array([[-1.0, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]])
 WALL_NAMES = ("-x", "+x", "-y", "+y", "-z", "+z")
+TOLERANCE = 0.1  # asteroid-like: within 10 % of the target field, unless a caller says otherwise
+
+
+def grid_counts(chamber: Chamber, spacing_m: float) -> np.ndarray:
+    """Cells along x, y and z of ``chamber_grid`` (3,), each at least one."""
+    return np.maximum(1, np.round((chamber.max_body_m - chamber.min_body_m) / spacing_m).astype(int))
 
 
 def chamber_grid(chamber: Chamber, spacing_m: float) -> np.ndarray:
     """Cell centres of a grid of about ``spacing_m`` over the chamber's inner box [m], (G, 3), body axes."""
     extent = chamber.max_body_m - chamber.min_body_m
-    counts = np.maximum(1, np.round(extent / spacing_m).astype(int))
-    axes = [lo + (np.arange(n) + 0.5) * (e / n) for lo, e, n in zip(chamber.min_body_m, extent, counts)]
+    axes = [lo + (np.arange(n) + 0.5) * (e / n)
+            for lo, e, n in zip(chamber.min_body_m, extent, grid_counts(chamber, spacing_m))]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-
-
-def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle between vectors along the last axis [deg]; NaN where either is zero."""
-    na, nb = np.linalg.norm(a, axis=-1), np.linalg.norm(b, axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cos = np.sum(a * b, axis=-1) / (na * nb)
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
 @dataclass(frozen=True)
@@ -80,13 +79,15 @@ class GravityMap:
     @property
     def floor_angle_deg(self) -> np.ndarray:
         """Angle of g from the floor's outward normal (T, G) [deg]: 0 is straight down into it."""
-        return _angle_deg(self.field_m_s2, self.floor_normal_body)
+        field = self.field_m_s2.reshape(-1, 3)
+        normal = np.broadcast_to(self.floor_normal_body, field.shape)
+        return angle_deg(field, normal).reshape(self.field_m_s2.shape[:-1])
 
-    def asteroid_like(self, tolerance: float = 0.1) -> np.ndarray:
+    def asteroid_like(self, tolerance: float = TOLERANCE) -> np.ndarray:
         """Where |g - g_target| <= tolerance |g_target| (T, G), bool."""
         return self.deviation <= tolerance
 
-    def usable_fraction(self, tolerance: float = 0.1) -> np.ndarray:
+    def usable_fraction(self, tolerance: float = TOLERANCE) -> np.ndarray:
         """The share of the chamber's volume that is asteroid-like at each record (T,)."""
         return np.mean(self.asteroid_like(tolerance), axis=1)
 

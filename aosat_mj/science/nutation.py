@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from aosat_mj.records import angle_deg
 from aosat_mj.rotations import quat_to_matrix_wxyz
 
 
@@ -66,11 +67,10 @@ def energy_sink_rate(dissipation_w, momentum_nms, nutation_rad, inertia_spin_kgm
 
 
 def nutation_angle_rad(h_eci_nms, axis_eci) -> np.ndarray:
-    """The angle between the momentum H (n, 3) and a body axis in ECI (n, 3) [rad]."""
+    """The angle between the momentum H (n, 3) and a body axis in ECI (n, 3) [rad]; (3,) each gives one."""
     h, a = np.asarray(h_eci_nms, dtype=float), np.asarray(axis_eci, dtype=float)
-    cos = np.sum(h * a, axis=-1) / (np.linalg.norm(h, axis=-1) * np.linalg.norm(a, axis=-1))
-    sin = np.linalg.norm(np.cross(h, a), axis=-1) / (np.linalg.norm(h, axis=-1) * np.linalg.norm(a, axis=-1))
-    return np.arctan2(sin, cos)
+    angle = np.deg2rad(angle_deg(np.atleast_2d(h), np.broadcast_to(np.atleast_2d(a), np.atleast_2d(h).shape)))
+    return angle if h.ndim > 1 else angle[0]
 
 
 def exponential_rate(t_s, values) -> float:
