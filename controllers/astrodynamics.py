@@ -103,32 +103,48 @@ def omega_orbit_eci_rad_s(r_eci_m, v_eci_m_s):
     return _cross(r, np.asarray(v_eci_m_s, dtype=float)) / np.sum(r * r, axis=-1, keepdims=True)
 
 
+# Shepperd's method (1978). The ten terms of a rotation matrix R: the four 4 q_i^2
+# (1 + trace and 1 + 2 R_ii - trace), then R21 - R12, R02 - R20, R10 - R01 and
+# R01 + R10, R02 + R20, R12 + R21. Case k, where 4 q_k^2 is the largest, finds
+# 4 q_k q from the terms _SHEPPERD_CASES[k] (w, x, y, z), so no division is by a
+# small number; normalising it gives q.
+_SHEPPERD_CASES = ((0, 4, 5, 6), (4, 1, 7, 8), (5, 7, 2, 9), (6, 8, 9, 3))
+
+
+def _shepperd_terms(m00, m01, m02, m10, m11, m12, m20, m21, m22) -> tuple:
+    """The ten terms of Shepperd's method, from floats or from arrays alike."""
+    return (1.0 + m00 + m11 + m22, 1.0 + m00 - m11 - m22, 1.0 - m00 + m11 - m22, 1.0 - m00 - m11 + m22,
+            m21 - m12, m02 - m20, m10 - m01, m01 + m10, m02 + m20, m12 + m21)
+
+
 def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
     """Scalar-first, scalar-positive unit quaternions (N, 4) of rotation matrices (N, 3, 3).
 
     Shepperd's method (1978): the largest of 1 + trace and 1 + 2 R_ii - trace
     fixes which component is found from a square root, so no division is by a
     small number. The quaternion maps the frame's vectors to the reference
-    frame, as ``rot`` does.
+    frame, as ``rot`` does. ``quat_from_matrix`` is the same arithmetic on one
+    matrix of floats, bit for bit.
     """
-    r00, r11, r22 = rot[:, 0, 0], rot[:, 1, 1], rot[:, 2, 2]
-    d21, d02, d10 = (rot[:, 2, 1] - rot[:, 1, 2], rot[:, 0, 2] - rot[:, 2, 0],
-                     rot[:, 1, 0] - rot[:, 0, 1])
-    s01, s02, s12 = (rot[:, 0, 1] + rot[:, 1, 0], rot[:, 0, 2] + rot[:, 2, 0],
-                     rot[:, 1, 2] + rot[:, 2, 1])
-    diag = np.stack([1.0 + r00 + r11 + r22, 1.0 + r00 - r11 - r22,
-                     1.0 - r00 + r11 - r22, 1.0 - r00 - r11 + r22], axis=1)
-    which = np.argmax(diag, axis=1)
-    q = np.empty((len(rot), 4))
-    # Each case's (w, x, y, z), times 4 |q_case| (Shepperd 1978).
-    for case, columns in enumerate(((0, d21, d02, d10), (d21, 1, s01, s02),
-                                    (d02, s01, 2, s12), (d10, s02, s12, 3))):
-        rows = np.flatnonzero(which == case)
-        if rows.size:
-            q[rows] = np.stack([diag[rows, c] if isinstance(c, int) else c[rows]
-                                for c in columns], axis=1)
+    terms = np.stack(_shepperd_terms(*(rot[:, i, j] for i in range(3) for j in range(3))), axis=1)
+    which = np.argmax(terms[:, :4], axis=1)
+    q = np.take_along_axis(terms, np.asarray(_SHEPPERD_CASES)[which], axis=1)
     q /= np.sqrt(np.sum(q * q, axis=1, keepdims=True))
     return q * np.where(q[:, :1] < 0.0, -1.0, 1.0)
+
+
+def quat_from_matrix(rot) -> tuple[float, float, float, float]:
+    """The unit quaternion (w >= 0) of one rotation matrix (3, 3: an ndarray or nested
+    sequences), on Python floats: ``matrix_to_quat_wxyz``'s arithmetic without NumPy's
+    cost per call (about 1 us against 37 us)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rot.tolist() if type(rot) is np.ndarray else rot
+    terms = _shepperd_terms(m00, m01, m02, m10, m11, m12, m20, m21, m22)
+    largest = max(terms[:4])
+    i, j, k, l = _SHEPPERD_CASES[terms.index(largest)]  # the first of equal largest, as np.argmax
+    w, x, y, z = terms[i], terms[j], terms[k], terms[l]
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return (-w, -x, -y, -z) if w < 0.0 else (w, x, y, z)
 
 
 def solve_kepler(mean_anomaly_rad, eccentricity, tol_rad=1e-14, max_iter=50):

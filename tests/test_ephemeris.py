@@ -154,6 +154,24 @@ def test_quaternion_of_any_rotation_is_scipys():
     assert np.all(q[:, 0] >= 0.0)
 
 
+def test_one_matrix_on_floats_is_the_rows_form_bit_for_bit():
+    # quat_from_matrix runs Shepperd's terms and cases on one matrix of Python floats: the
+    # same operations in the same order as the rows' form, so the same bits, ties included
+    # (the turns by pi, where two of the four 4 q_i^2 are equal).
+    from scipy.spatial.transform import Rotation
+
+    from controllers.astrodynamics import quat_from_matrix
+
+    rots = np.concatenate([Rotation.random(5000, random_state=5).as_matrix(),
+                           np.diag([1.0, -1.0, -1.0])[None], np.diag([-1.0, 1.0, -1.0])[None],
+                           np.diag([-1.0, -1.0, 1.0])[None], np.eye(3)[None],
+                           Rotation.from_rotvec([[0.0, 0.0, math.pi / 2]]).as_matrix()])
+    rows = ephemeris.matrix_to_quat_wxyz(rots)
+    one = np.array([quat_from_matrix(r) for r in rots])
+    assert np.array_equal(one, rows)
+    assert quat_from_matrix(rots[7].tolist()) == tuple(rows[7])  # nested lists as well
+
+
 def test_sun_is_within_its_stated_accuracy_of_the_truth_2025_to_2030():
     # Both are low-precision formulas of the Almanac (rounded to 0.001 deg in the onboard
     # form); the onboard one is stated to 0.01 deg.

@@ -43,7 +43,7 @@ from aosat_mj.errors import require
 from aosat_mj.keys import check_fields
 from aosat_mj.limits import STAR_TRACKER_SECTIONS
 from aosat_mj.sensors.mounting import check_perfect, unit3
-from controllers.estimation.quaternion import quat_from_matrix
+from controllers.astrodynamics import quat_from_matrix
 
 ARCSEC_RAD = math.pi / (180.0 * 3600.0)  # [rad] one second of arc
 

@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from controllers.astrodynamics import quat_from_matrix  # noqa: F401  (re-exported: Shepperd's method, once)
+
 
 def qmul(p, q) -> tuple[float, float, float, float]:
     """Hamilton product p q."""
@@ -85,29 +87,3 @@ def matrix_from_quat(q) -> np.ndarray:
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def quat_from_matrix(rot) -> tuple[float, float, float, float]:
-    """The unit quaternion (w >= 0) of a rotation matrix (3, 3: an ndarray or nested sequences),
-    by Shepperd's method, on floats.
-
-    Shepperd, "Quaternion from rotation matrix", J. Guidance and Control 1 (1978):
-    take the square root of the largest of the four 4 q_i^2, so no division is by
-    a small number. ``controllers.astrodynamics.matrix_to_quat_wxyz`` is the same method
-    over arrays of matrices.
-    """
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rot.tolist() if type(rot) is np.ndarray else rot
-    trace = m00 + m11 + m22
-    if trace >= max(m00, m11, m22):
-        s = 2.0 * math.sqrt(1.0 + trace)
-        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    sign = 1.0 / n if q[0] >= 0.0 else -1.0 / n
-    return (sign * q[0], sign * q[1], sign * q[2], sign * q[3])

@@ -25,7 +25,8 @@ import math
 
 import numpy as np
 
-from controllers.estimation.quaternion import matrix_from_quat, qmul, qnormalize, quat_from_matrix
+from controllers.astrodynamics import quat_from_matrix
+from controllers.estimation.quaternion import matrix_from_quat, qmul, qnormalize
 from controllers.smallmat import det3, dot3, inv3, mat_mat3, mat_vec3, norm3
 
 #: [rad] TRIAD's smallest angle between the two vectors (in body and in the reference
