@@ -199,7 +199,8 @@ class AttitudeDetermination:
                                         if self._field_correlated else None,
                                         coil_calibration=(p.coil_calibration_sigma, p.coil_calibration_time_s)
                                         if self._coil_state else None,
-                                        rate_scale_sigma=p.rate_scale_sigma)
+                                        rate_scale_sigma=p.rate_scale_sigma,
+                                        correlated_rotation=p.magnetometer_correlated_form == "rotation")
         self._count = 0
         self._assess()
 

@@ -141,6 +141,9 @@ class MultiplicativeEKF:
         (0: by time alone) of the correlated error of the directions ``update`` is told
         are correlated, carried as three more states (last, starting at 0); None: not
         carried. ``covariance`` then has these three too.
+    correlated_rotation : bool
+        That error's form: a turn of the sensor's axes (its mounting; True) or a
+        displacement of the measured direction (False; ``measurements.measurement_model``).
     rate_scale_sigma : float or None
         s as it enters the rate's 3-sigma (``rate_sigma3``); None: ``gyro_scale_sigma``.
     coil_calibration : (sigma, tau_s) or None
@@ -152,7 +155,8 @@ class MultiplicativeEKF:
 
     def __init__(self, q_bi_wxyz, bias_rad_s, covariance, gyro_noise_density_rad_s_rthz: float,
                  gyro_rate_random_walk_rad_s2_rthz: float, gyro_scale_sigma: float = 0.0,
-                 sensitivity=None, correlated_error=None, coil_calibration=None, rate_scale_sigma=None):
+                 sensitivity=None, correlated_error=None, coil_calibration=None, rate_scale_sigma=None,
+                 correlated_rotation: bool = False):
         self.q_bi = qnormalize(tuple(float(v) for v in q_bi_wxyz))
         self.bias = tuple(float(v) for v in bias_rad_s)
         self.sensitivity = None if sensitivity is None else tuple(float(v) for v in sensitivity)
@@ -160,6 +164,7 @@ class MultiplicativeEKF:
         # Where the correlated error's states begin, its sigma and tau; None: not carried.
         self._ce = None if correlated_error is None else (n, *map(float, (tuple(correlated_error) + (0.0,))[:3]))
         self.direction_error = (0.0, 0.0, 0.0)  # [rad] the correlated error's estimate, body axes
+        self._rotation = bool(correlated_rotation)
         n += 0 if correlated_error is None else 3
         # delta's index, sigma and tau; None: not carried
         self._coil = None if coil_calibration is None else (n, *map(float, coil_calibration))
@@ -361,7 +366,8 @@ class MultiplicativeEKF:
         """``update`` in m dimensions, the measurement errors' states in H (``measurements.py``)."""
         h, y, r = measurement_model(self.q_bi, vectors, attitudes, self.P.shape[0],
                                     None if self._ce is None else self._ce[0], self.direction_error,
-                                    None if self._coil is None else self._coil[0], self.coil_calibration)
+                                    None if self._coil is None else self._coil[0], self.coil_calibration,
+                                    self._rotation)
         dx, self.P, nis = kalman_update(self.P, h, y, r)
         self._reset(dx.tolist())
         return nis, len(y)
