@@ -36,10 +36,10 @@ from aosat_mj.truth.disturbances import DisturbanceModels
 from aosat_mj.errors import SimulationError, UserCodeError
 from aosat_mj.flight_software import build_coil_driver, build_flight_software, build_navigator
 from aosat_mj.physics.health import (
-    MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, check_step_rotation,
+    MAX_ENERGY_GAIN_REL, BOOKS_CHECK_PERIOD_S, ConservationWatch, MujocoWarnings, StepRotationWatch,
 )
 from aosat_mj.physics.ledger import RigidLedger
-from aosat_mj.physics.model import AosatModel, LumpedRegolith, StowedRegolith, build_model
+from aosat_mj.physics.model import AosatModel, build_model, starting_payload
 from aosat_mj.oracle import TruthNavigator
 from aosat_mj.plugins import LawError
 from aosat_mj.truth.orbit_environment import OrbitEnvironment
@@ -118,7 +118,7 @@ class Simulator:
                                    < np.asarray(self.flight.coils.max_dipole_am2))
         seed = scenario.scenario.seed
         if aosat is None:
-            aosat = build_model(_payload(scenario.regolith, seed), fuse=True)
+            aosat = build_model(starting_payload(scenario.regolith, seed), fuse=True)
         self.control_period_s = scenario.physics.control_period_s
         self.nstep = scenario.physics.steps_per_control
         self.wheel = scenario.reaction_wheel
@@ -137,16 +137,14 @@ class Simulator:
         self.sensors = sensor_suite(scenario, seed)
         self._star_t_s = 0.0  # [s] when a star-tracker head last gave a solution (the start before the first)
         phys = scenario.physics
-        # A gyrostat's nutation rate is h_wheel / sqrt(J_yy J_zz) (Hughes 1986, ch. 7).
-        j = self.rigid_ledger.inertia_body_kgm2
-        self._wheel_nutation_per_rad_s = self.rigid_ledger.rotor_axial_kgm2 / math.sqrt(j[1, 1] * j[2, 2])
+        self._rotation = StepRotationWatch(phys.max_rotation_per_step_rad, self.rigid_ledger.inertia_body_kgm2,
+                                           self.rigid_ledger.rotor_axial_kgm2)
         self._next_event = 0
         self._mode, self._mode_index = self.flight.mode, MODES.index(self.flight.mode)
         self._release_log: dict | None = None
         self._impulse_eci_nms = np.zeros(3)  # [N m s] of the external torques so far
         self.books = ConservationWatch(phys.max_momentum_drift, MAX_ENERGY_GAIN_REL)
         self._books_every = max(1, round(BOOKS_CHECK_PERIOD_S / self.control_period_s))  # control steps
-        self._max_rotation_per_step = phys.max_rotation_per_step_rad  # [rad]
         self._step = _Step()
         self.time_s = 0.0  # [s] time of the current control step
         self._flown = False
@@ -355,9 +353,8 @@ class Simulator:
     def _check_health(self, k: int, last: bool) -> None:
         """The step's rotation against its limit; the books every 10 s of flight and at the end."""
         s = self._step
-        step_s = self.control_period_s / self.physics.nstep
-        if not last and s.rate * step_s > self._max_rotation_per_step:  # the function says why
-            check_step_rotation(s.t, s.rate, step_s, self._max_rotation_per_step)
+        if not last:
+            self._rotation.check(s.t, s.rate, self.control_period_s / self.physics.nstep)
         if k % self._books_every == 0 or last:
             self._check_books(s)
 
@@ -435,7 +432,7 @@ class Simulator:
 
     def _apply(self, s: _Step) -> None:
         """Hold the commands over the control period: coils, motor, bearing friction, step size."""
-        s.rate = self._rotation_rate(s.omega_body, s.wheel_speed)
+        s.rate = self._rotation.rate(s.omega_body, s.wheel_speed)
         self.physics.plan_steps(s.rate)
         self._held_dipole = (s.dipole, s.b_eci)
         s.friction = actuators.wheel_friction_torque_nm(s.wheel_speed, self.wheel)
@@ -489,21 +486,6 @@ class Simulator:
             m_world = mat_vec3(s.rot_bi, mean_rotation_applied(s.omega_body, self.control_period_s, s.dipole))
             tau_ext_world = tau_ext_world + cross3(m_world, s.b_eci)
         return tau_ext_world
-
-    def _rotation_rate(self, omega_body_rad_s: np.ndarray, wheel_speed_rad_s: float) -> float:
-        """The fastest rotation in play [rad/s]: the bus rate plus the nutation the wheel's
-        momentum drives, J_a |Omega| / sqrt(J_yy J_zz)."""
-        wx, wy, wz = omega_body_rad_s.tolist()
-        return math.sqrt(wx * wx + wy * wy + wz * wz) + self._wheel_nutation_per_rad_s * abs(wheel_speed_rad_s)
-
-
-def _payload(reg, seed: int):
-    """The regolith variant ``[regolith]`` starts with (a loose bed's layout from ``seed``)."""
-    if reg.state == "loose":
-        return reg.bed(seed)
-    if reg.state == "lumped":
-        return LumpedRegolith(tuple(reg.position_body_m), reg.mass_kg)
-    return StowedRegolith(reg.mass_kg)
 
 
 def _progress_bar(n_steps: int):

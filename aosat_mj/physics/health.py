@@ -124,6 +124,29 @@ class ConservationWatch:
                 f"{self.max_energy_gain_rel:g} (contacts too stiff for their step, or an unphysical state)")
 
 
+class StepRotationWatch:
+    """The fastest rotation in play against what one physics step can follow.
+
+    The rate is the bus rate plus the nutation the wheel's momentum drives,
+    J_a |Omega| / sqrt(J_yy J_zz) (a gyrostat's, Hughes 1986, ch. 7), from the rigid
+    spacecraft's inertia ``inertia_body_kgm2`` (3, 3) and rotor ``rotor_axial_kgm2``.
+    """
+
+    def __init__(self, limit_rad: float, inertia_body_kgm2: np.ndarray, rotor_axial_kgm2: float):
+        self.limit_rad = limit_rad
+        self._nutation_per_rad_s = rotor_axial_kgm2 / math.sqrt(inertia_body_kgm2[1, 1] * inertia_body_kgm2[2, 2])
+
+    def rate(self, omega_body_rad_s: np.ndarray, wheel_speed_rad_s: float) -> float:
+        """[rad/s] the bus rate (body axes) plus the wheel's nutation (the rotor's speed relative to the bus)."""
+        wx, wy, wz = omega_body_rad_s.tolist()
+        return math.sqrt(wx * wx + wy * wy + wz * wz) + self._nutation_per_rad_s * abs(wheel_speed_rad_s)
+
+    def check(self, t_s: float, rate_rad_s: float, step_s: float) -> None:
+        """``check_step_rotation`` at this watch's limit, its cheap test first."""
+        if rate_rad_s * step_s > self.limit_rad:  # the function says why
+            check_step_rotation(t_s, rate_rad_s, step_s, self.limit_rad)
+
+
 def check_step_rotation(t_s: float, rate_rad_s: float, step_s: float, limit_rad: float) -> None:
     """The bus may turn at most ``limit_rad`` in one physics step of ``step_s`` [s]."""
     rotation = rate_rad_s * step_s

@@ -58,6 +58,16 @@ class LumpedRegolith:
     mass_kg: float = 0.25  # [kg] Table 2
 
 
+def starting_payload(regolith, seed: int):
+    """The regolith variant a ``[regolith]`` section starts with: stowed, lumped or a loose bed
+    (its layout drawn from ``seed``)."""
+    if regolith.state == "loose":
+        return regolith.bed(seed)
+    if regolith.state == "lumped":
+        return LumpedRegolith(tuple(regolith.position_body_m), regolith.mass_kg)
+    return StowedRegolith(regolith.mass_kg)
+
+
 Regolith = Union[StowedRegolith, LumpedRegolith, LooseRegolith]
 
 # --------------------------------------------------------------------------
