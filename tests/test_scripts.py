@@ -89,6 +89,19 @@ def test_filter_consistency_prints_json():
     assert group["n_samples"] > 0 and len(group["attitude"]["outside_3sigma"]) == 3
 
 
+def test_field_error_budget_is_rounding_where_every_field_error_is_off():
+    # A perfect magnetometer, no coils' field subtracted, the onboard table of the truth's
+    # degree and the true state uploaded: the reference turned by the true attitude is the
+    # reading, to rounding (1e-10 deg, against 1e-14 seen); the shipped suite's error is degrees.
+    perfect = ("--set", "magnetometer.perfect=true", "--set", "flight.field_degree=13",
+               "--set", 'flight.coil_interference="none"', "--set", "flight.orbit_position_error_m=0",
+               "--set", "flight.orbit_velocity_error_m_s=0")
+    clean = json.loads(run(str(SCRIPTS / "field_error_budget.py"), "nominal", "--duration", "300", *perfect).stdout)
+    assert clean["n_samples"] > 2000 and max(clean["rms_deg"]) < 1e-10
+    shipped = json.loads(run(str(SCRIPTS / "field_error_budget.py"), "nominal", "--duration", "300").stdout)
+    assert max(shipped["rms_deg"]) > 0.1 and set(shipped["autocorrelation"]) == {"60"}
+
+
 def test_repose_prints_json():
     report = json.loads(run(str(SCRIPTS / "repose.py"), "--count", "60", "--rolling", "0", "0.2", "--settle", "1",
                             "--rate", "10", "--max-tilt", "20").stdout)
