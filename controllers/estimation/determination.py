@@ -175,13 +175,20 @@ class AttitudeDetermination:
         cov = head_covariance(solution.boresight_body, p.star_tracker_sigma_rad, p.star_tracker_roll_sigma_rad)
         self._start(tuple(solution.q_bi_wxyz.tolist()), cov)
 
+    def _mounting_sigmas(self) -> dict:
+        """The sensors' mounting turns carried, sensor -> 1 sigma per axis [rad], in state order."""
+        p = self.params
+        return {sensor: sigma for sensor, sigma in (("field", p.magnetometer_mounting_sigma_rad),
+                                                    ("sun", p.sun_sensor_mounting_sigma_rad)) if sigma > 0.0}
+
     def _start(self, q_bi_wxyz, attitude_cov: np.ndarray) -> None:
         """The filter from attitude ``q_bi_wxyz`` and its covariance (3, 3); bias (and K) at their priors."""
         p = self.params
         carried = p.gyro_scale_factor_sigma > 0.0 or p.gyro_misalignment_sigma_rad > 0.0
         n = 15 if carried else 6
         sigma_c = p.magnetometer_correlated_sigma_rad
-        extra = 3 * self._field_correlated + self._coil_state
+        mounts = self._mounting_sigmas()
+        extra = 3 * self._field_correlated + self._coil_state + 3 * len(mounts)
         cov = np.zeros((n + extra, n + extra))
         cov[:3, :3] = attitude_cov + p.initial_attitude_sigma_rad ** 2 * np.eye(3)
         cov[3:6, 3:6] = p.initial_bias_sigma_rad_s ** 2 * np.eye(3)
@@ -189,8 +196,13 @@ class AttitudeDetermination:
             cov[6:15, 6:15] = np.diag(sensitivity_prior(p.gyro_scale_factor_sigma, p.gyro_misalignment_sigma_rad))
         if self._field_correlated:
             cov[n:n + 3, n:n + 3] = sigma_c ** 2 * np.eye(3)
+        at = n + 3 * self._field_correlated
         if self._coil_state:
-            cov[-1, -1] = p.coil_calibration_sigma ** 2
+            cov[at, at] = p.coil_calibration_sigma ** 2
+            at += 1
+        for sigma in mounts.values():
+            cov[at:at + 3, at:at + 3] = sigma ** 2 * np.eye(3)
+            at += 3
         self.filter = MultiplicativeEKF(q_bi_wxyz, (0.0, 0.0, 0.0), cov, p.gyro_noise_density_rad_s_rthz,
                                         p.gyro_rate_random_walk_rad_s2_rthz, p.gyro_scale_sigma,
                                         sensitivity=(0.0,) * 9 if carried else None,
@@ -200,7 +212,8 @@ class AttitudeDetermination:
                                         coil_calibration=(p.coil_calibration_sigma, p.coil_calibration_time_s)
                                         if self._coil_state else None,
                                         rate_scale_sigma=p.rate_scale_sigma,
-                                        correlated_rotation=p.magnetometer_correlated_form == "rotation")
+                                        correlated_rotation=p.magnetometer_correlated_form == "rotation",
+                                        mounting_sigmas=mounts)
         self._count = 0
         self._assess()
 
@@ -225,14 +238,16 @@ class AttitudeDetermination:
         if with_vectors and readings.sun_valid:
             sun_b = readings.sun_body.tolist()
             if all(map(math.isfinite, sun_b)):
-                vectors.append((sun_b, sun_ref_eci.tolist(), p.sun_sensor_sigma_rad))
+                vectors.append((sun_b, sun_ref_eci.tolist(), p.sun_sensor_sigma_rad)
+                               + ((False, None, "sun") if p.sun_sensor_mounting_sigma_rad > 0.0 else ()))
         if with_vectors and mag_valid:
             mag_b = readings.b_body_t.tolist()
             mag_r = b_ref_eci_t.tolist()
             if all(map(math.isfinite, mag_b + mag_r)) and any(mag_b) and any(mag_r):
                 coil = readings.coil_field_body_t
                 vectors.append((mag_b, mag_r, p.magnetometer_sigma_rad, self._field_correlated,
-                                None if coil is None else coil.tolist()))
+                                None if coil is None else coil.tolist())
+                               + (("field",) if p.magnetometer_mounting_sigma_rad > 0.0 else ()))
         attitudes = [(s.q_bi_wxyz.tolist(), s.boresight_body, p.star_tracker_sigma_rad,
                       p.star_tracker_roll_sigma_rad) for s in readings.star_solutions]
         nis, dof = f.update(vectors, attitudes)

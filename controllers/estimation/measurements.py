@@ -60,7 +60,7 @@ def tangent_rows(h):
 
 
 def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_error, coil_at, coil_calibration,
-                      rotation: bool = False):
+                      rotation: bool = False, mountings=None):
     """(H (m, n), y (m,), R (m, m)) of one time's measurements over an n-state error vector.
 
     Parameters
@@ -78,6 +78,9 @@ def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_er
     rotation : bool
         The correlated error's form: a turn e x h of the measured direction (the sensor's
         mounting) when True, a displacement e of it otherwise (``correlated.py``).
+    mountings : dict or None
+        The sensors' mounting turns carried: ``{sensor: (first state, estimate (3 floats,
+        [rad], body axes))}``. A vector whose sixth item names a sensor there takes its turn.
     coil_at : int or None
         The coils' calibration error's state; None: not carried.
     coil_calibration : float
@@ -106,6 +109,11 @@ def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_er
         y1, y2 = e1[0] * ux + e1[1] * uy + e1[2] * uz, e2[0] * ux + e2[1] * uy + e2[2] * uz
         if correlated and rotation:
             y1, y2 = y1 - (ex * e2[0] + ey * e2[1] + ez * e2[2]), y2 + (ex * e1[0] + ey * e1[1] + ez * e1[2])
+        mounting = mountings.get(extra[2]) if mountings and len(extra) > 2 else None
+        if mounting is not None:  # a turn of the sensor, like the rotation form above
+            at, (mx, my, mz) = mounting
+            r1[at:at + 3], r2[at:at + 3] = e2, (-e1[0], -e1[1], -e1[2])
+            y1, y2 = y1 - (mx * e2[0] + my * e2[1] + mz * e2[2]), y2 + (mx * e1[0] + my * e1[1] + mz * e1[2])
         ys += [y1, y2]
         rows += [r1, r2]
         blocks.append((sigma * sigma, sigma * sigma))
@@ -124,3 +132,4 @@ def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_er
             r[at:at + 3, at:at + 3] = blk
             at += 3
     return np.array(rows), np.array(ys), r
+

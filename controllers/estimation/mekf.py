@@ -144,6 +144,10 @@ class MultiplicativeEKF:
     correlated_rotation : bool
         That error's form: a turn of the sensor's axes (its mounting; True) or a
         displacement of the measured direction (False; ``measurements.measurement_model``).
+    mounting_sigmas : dict or None
+        ``{sensor: sigma_rad}``: carry each sensor's mounting, a constant turn of its axes
+        with that 1 sigma per axis [rad] (> 0), as three more states (last, in this order, and
+        in ``covariance`` too), taken by the vectors that name the sensor (``update``).
     rate_scale_sigma : float or None
         s as it enters the rate's 3-sigma (``rate_sigma3``); None: ``gyro_scale_sigma``.
     coil_calibration : (sigma, tau_s) or None
@@ -156,7 +160,7 @@ class MultiplicativeEKF:
     def __init__(self, q_bi_wxyz, bias_rad_s, covariance, gyro_noise_density_rad_s_rthz: float,
                  gyro_rate_random_walk_rad_s2_rthz: float, gyro_scale_sigma: float = 0.0,
                  sensitivity=None, correlated_error=None, coil_calibration=None, rate_scale_sigma=None,
-                 correlated_rotation: bool = False):
+                 correlated_rotation: bool = False, mounting_sigmas=None):
         self.q_bi = qnormalize(tuple(float(v) for v in q_bi_wxyz))
         self.bias = tuple(float(v) for v in bias_rad_s)
         self.sensitivity = None if sensitivity is None else tuple(float(v) for v in sensitivity)
@@ -170,6 +174,13 @@ class MultiplicativeEKF:
         self._coil = None if coil_calibration is None else (n, *map(float, coil_calibration))
         self.coil_calibration = 0.0  # [-] delta's estimate
         n += 0 if coil_calibration is None else 1
+        # The sensors' mounting turns (constants), each three states: sensor -> first state.
+        self._mountings = {}
+        for sensor, sigma in (mounting_sigmas or {}).items():
+            if sigma > 0.0:
+                self._mountings[sensor] = n
+                n += 3
+        self.mountings = {sensor: (0.0, 0.0, 0.0) for sensor in self._mountings}  # [rad] body axes
         self.P = np.array(covariance, dtype=float).reshape(n, n).copy()
         self._sv2 = float(gyro_noise_density_rad_s_rthz) ** 2
         self._su2 = float(gyro_rate_random_walk_rad_s2_rthz) ** 2
@@ -367,7 +378,8 @@ class MultiplicativeEKF:
         h, y, r = measurement_model(self.q_bi, vectors, attitudes, self.P.shape[0],
                                     None if self._ce is None else self._ce[0], self.direction_error,
                                     None if self._coil is None else self._coil[0], self.coil_calibration,
-                                    self._rotation)
+                                    self._rotation,
+                                    {k: (at, self.mountings[k]) for k, at in self._mountings.items()})
         dx, self.P, nis = kalman_update(self.P, h, y, r)
         self._reset(dx.tolist())
         return nis, len(y)
@@ -384,6 +396,8 @@ class MultiplicativeEKF:
             self.direction_error = tuple(e + d for e, d in zip(self.direction_error, dx[first:first + 3]))
         if self._coil is not None:
             self.coil_calibration += dx[self._coil[0]]
+        for sensor, at in self._mountings.items():
+            self.mountings[sensor] = tuple(e + d for e, d in zip(self.mountings[sensor], dx[at:at + 3]))
         # Re-anchor so that the next Phi11 sees the propagation alone, not the reset.
         self._q_start = qmul(self.q_bi, qconj(turned))
         self._p11 = self.P[:3, :3].tolist()

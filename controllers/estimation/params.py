@@ -89,6 +89,9 @@ class EstimatorParams:
     # the sensor's axes (its mounting). A mounting error fixed to the bus stays one turn as h
     # moves in body axes, where no one displacement describes it.
     magnetometer_correlated_form: str = "displacement"
+    # [rad] 1 sigma per axis of the magnetometer's mounting, a constant turn of its axes
+    # carried as three states of its own when > 0; 0: not carried.
+    magnetometer_mounting_sigma_rad: float = 0.0
     # The relative error of the coils' field that the flight software subtracts from the
     # magnetometer, carried as one more state where the software compensates it
     # (``flight.coil_interference``): a Gauss-Markov process of 1 sigma [-] and correlation
@@ -101,6 +104,9 @@ class EstimatorParams:
     coil_calibration_time_s: float = 600.0
     # [rad] per axis across the line of sight: the coarse Sun sensors' 3 deg
     sun_sensor_sigma_rad: float = math.radians(3.0)
+    # [rad] 1 sigma per axis of the Sun sensors' mounting, a constant turn of their axes
+    # carried as three states when > 0 (one unit, or the coarse set as one); 0: not carried.
+    sun_sensor_mounting_sigma_rad: float = 0.0
     # [rad] a star-tracker head's error across its boresight and about it (1 sigma): the
     # NST class's data sheet, 6 and 40 arcsec.
     star_tracker_sigma_rad: float = 6.0 * math.pi / (180.0 * 3600.0)
@@ -136,6 +142,8 @@ class EstimatorParams:
         "coil_calibration_sigma": Bound(0.0, 1.0, why="0: not carried"),
         "coil_calibration_time_s": POSITIVE,
         "magnetometer_sigma_rad": _SIGMA, "sun_sensor_sigma_rad": _SIGMA, "star_tracker_sigma_rad": _SIGMA,
+        "sun_sensor_mounting_sigma_rad": Bound(0.0, 0.1, why="0: not carried"),
+        "magnetometer_mounting_sigma_rad": Bound(0.0, 0.1, why="0: not carried"),
         "star_tracker_roll_sigma_rad": _SIGMA,
         "fine_sigma3_rad": Bound(_MIN_SIGMA_RAD, math.pi),
         "initial_bias_sigma_rad_s": Bound(0.0, _MAX_BIAS_RAD_S, low_open=True),
