@@ -194,3 +194,24 @@ def fly_determination(ad, truth: Truth, b_ref_eci_t=None, sun_ref_eci=None):
     w_oi = np.array([0.0, ORBIT_RATE_RAD_S, 0.0])
     return [ad.update(readings_at(truth, k), b_ref[k], s_ref[k], q_oi, w_oi)
             for k in range(len(truth.t_s))]
+
+
+def fly_vectors(f, truth: Truth, sun_sigma_rad: float, field_vector, state):
+    """Fly an MEKF over a kinematic truth at 1 Hz, on the Sun and the field.
+
+    Each step propagates on the previous gyro sample, then updates on the Sun
+    (``sun_sigma_rad``) and on ``field_vector(k)``, the field's tuple for ``update``.
+    Returns the estimates q (N, 4) and bias (N, 3), ``state(f)`` (N, ...) and P (N, n, n).
+    """
+    n = len(truth.t_s)
+    q_est, b_est = np.empty((n, 4)), np.empty((n, 3))
+    extra, cov = [], np.empty((n, *f.P.shape))
+    gyro, sun, sref = truth.gyro_rad_s.tolist(), truth.sun_body.tolist(), truth.sun_ref_eci.tolist()
+    for k in range(n):
+        if k:
+            f.propagate(gyro[k - 1], 1.0)
+            f.propagate_covariance()
+            f.update([(sun[k], sref[k], sun_sigma_rad), field_vector(k)])
+        q_est[k], b_est[k], cov[k] = f.q_bi, f.bias, f.P
+        extra.append(state(f))
+    return q_est, b_est, np.array(extra), cov

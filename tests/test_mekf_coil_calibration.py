@@ -15,7 +15,8 @@ import numpy as np
 from scipy.stats import chi2
 
 from controllers.estimation import EstimatorParams, MultiplicativeEKF
-from estimation_truth import FIELD_T, NOMINAL_RATE_RAD_S, attitude_error_body, drawn_start, kinematic_truth
+from estimation_truth import (FIELD_T, NOMINAL_RATE_RAD_S, attitude_error_body, drawn_start, fly_vectors,
+                              kinematic_truth)
 
 WHITE_RAD, SUN_RAD = math.radians(1.0), math.radians(0.5)
 SIGMA, TAU_S = 0.15, 600.0  # delta: 1 sigma [-], correlation time [s] (the shipped defaults)
@@ -60,17 +61,13 @@ def _run(seed: int):
     f = MultiplicativeEKF(drawn_start(rng, truth, ATTITUDE_SIGMA0_RAD), (0.0, 0.0, 0.0), p0,
                           PARAMS.gyro_noise_density_rad_s_rthz, PARAMS.gyro_rate_random_walk_rad_s2_rthz,
                           coil_calibration=(SIGMA, TAU_S))
-    q_est, b_est, d_est = np.empty((n, 4)), np.empty((n, 3)), np.empty(n)
-    cov = np.empty((n, 7, 7))
-    gyro, sun, sref, bref = (truth.gyro_rad_s.tolist(), truth.sun_body.tolist(), truth.sun_ref_eci.tolist(),
-                             truth.b_ref_eci_t.tolist())
-    for k in range(n):
-        if k:
-            f.propagate(gyro[k - 1], 1.0)
-            f.propagate_covariance()
-            c = coil[k].tolist()
-            f.update([(sun[k], sref[k], SUN_RAD), (mag[k].tolist(), bref[k], WHITE_RAD, False, c if any(c) else None)])
-        q_est[k], b_est[k], d_est[k], cov[k] = f.q_bi, f.bias, f.coil_calibration, f.P
+    bref = truth.b_ref_eci_t.tolist()
+
+    def field(k):
+        c = coil[k].tolist()
+        return (mag[k].tolist(), bref[k], WHITE_RAD, False, c if any(c) else None)
+
+    q_est, b_est, d_est, cov = fly_vectors(f, truth, SUN_RAD, field, lambda f: f.coil_calibration)
     bias_true = np.vstack([truth.bias_rad_s[:1], truth.bias_rad_s[:-1]])
     e = np.concatenate([attitude_error_body(q_est, truth.q_bi), bias_true - b_est, (delta - d_est)[:, None]], axis=1)
     nees = np.einsum("ni,ni->n", e, np.linalg.solve(cov, e[..., None])[..., 0])

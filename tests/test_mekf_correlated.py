@@ -17,7 +17,7 @@ from scipy.stats import chi2
 from controllers.estimation import EstimatorParams, MultiplicativeEKF
 from controllers.estimation.correlated import gauss_markov_decay
 from estimation_truth import (FIELD_T, NOMINAL_RATE_RAD_S, SPIN_RATE_RAD_S, attitude_error_body,
-                              drawn_start, kinematic_truth)
+                              drawn_start, fly_vectors, kinematic_truth)
 
 WHITE_RAD = math.radians(1.0)  # the field's white error
 CORRELATED_RAD, TAU_S = math.radians(3.0), 300.0  # its correlated error: 1 sigma per axis, time
@@ -98,17 +98,10 @@ def _run(seed: int, omega, carried: bool, duration_s: float = 1200.0):
     f = MultiplicativeEKF(drawn_start(rng, truth, ATTITUDE_SIGMA0_RAD), (0.0, 0.0, 0.0), p0,
                           PARAMS.gyro_noise_density_rad_s_rthz, PARAMS.gyro_rate_random_walk_rad_s2_rthz,
                           correlated_error=(CORRELATED_RAD, TAU_S) if carried else None)
-    q_est, b_est, e_est = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
-    cov = np.empty((n, len(p0), len(p0)))
-    gyro, sun, sref, bref = (truth.gyro_rad_s.tolist(), truth.sun_body.tolist(), truth.sun_ref_eci.tolist(),
-                             truth.b_ref_eci_t.tolist())
-    for k in range(n):
-        if k:
-            f.propagate(gyro[k - 1], 1.0)
-            f.propagate_covariance()
-            field = (mag[k].tolist(), bref[k], sigma_mag) + ((True,) if carried else ())
-            f.update([(sun[k], sref[k], SUN_RAD), field])
-        q_est[k], b_est[k], e_est[k], cov[k] = f.q_bi, f.bias, f.direction_error, f.P
+    bref = truth.b_ref_eci_t.tolist()
+    q_est, b_est, e_est, cov = fly_vectors(
+        f, truth, SUN_RAD, lambda k: (mag[k].tolist(), bref[k], sigma_mag) + ((True,) if carried else ()),
+        lambda f: f.direction_error)
     d_att = attitude_error_body(q_est, truth.q_bi)
     att = np.einsum("ni,ni->n", d_att, np.linalg.solve(cov[:, :3, :3], d_att[..., None])[..., 0])
     if not carried:

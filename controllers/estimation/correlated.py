@@ -25,12 +25,13 @@ lasts.
 
 Only e's components across h are seen: in the tangent basis (e1, e2, h) the residual
 rows are y = (e1 . b, e2 . b) less (e1 . e_hat, e2 . e_hat), with H = [[-e2^T, 0, e1^T],
-[e1^T, 0, e2^T]] over (dtheta, ..., de). That is the "displacement" form: e moves h by
-itself, as a bias over the field's strength does. In the "rotation" form e is a small
-turn of the sensor's axes, b = h + e x h + v, as its mounting error is: then y is (e1 . b,
-e2 . b) less (e_hat . e2, -e_hat . e1) and e's columns of H are the attitude's with their
-sign turned, (e2^T, -e1^T). The two agree for one h; they part as h moves in body axes,
-where a fixed mounting stays one turn and no one displacement describes it. Body axes suit the errors fixed to the bus
+[e1^T, 0, e2^T]] over (dtheta, ..., de). Here e moves h by itself, as a bias over the
+field's strength does. A sensor's mounting is another kind: a constant turn m of its axes,
+b = h + m x h + v, whose residual is (e1 . b, e2 . b) less (m_hat . e2, -m_hat . e1) and
+whose columns of H are the attitude's with their sign turned, (e2^T, -e1^T)
+(``measurements.measurement_model``, the MEKF's ``mounting_sigmas``). The two agree for
+one h; they part as h moves in body axes, where a mounting stays one turn and no one
+displacement describes it. Body axes suit the errors fixed to the bus
 (the magnetometer's bias and mounting, the coils); the model's errors move with the
 position, at the orbit's pace, which tau describes, and turn in body axes with the body,
 which theta describes.

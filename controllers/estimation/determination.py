@@ -211,9 +211,7 @@ class AttitudeDetermination:
                                         if self._field_correlated else None,
                                         coil_calibration=(p.coil_calibration_sigma, p.coil_calibration_time_s)
                                         if self._coil_state else None,
-                                        rate_scale_sigma=p.rate_scale_sigma,
-                                        correlated_rotation=p.magnetometer_correlated_form == "rotation",
-                                        mounting_sigmas=mounts)
+                                        rate_scale_sigma=p.rate_scale_sigma, mounting_sigmas=mounts)
         self._count = 0
         self._assess()
 

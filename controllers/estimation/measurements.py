@@ -60,7 +60,7 @@ def tangent_rows(h):
 
 
 def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_error, coil_at, coil_calibration,
-                      rotation: bool = False, mountings=None):
+                      mountings=None):
     """(H (m, n), y (m,), R (m, m)) of one time's measurements over an n-state error vector.
 
     Parameters
@@ -75,9 +75,6 @@ def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_er
         Where the correlated direction error's three states begin; None: not carried.
     direction_error : 3 floats
         [rad] its estimate, body axes.
-    rotation : bool
-        The correlated error's form: a turn e x h of the measured direction (the sensor's
-        mounting) when True, a displacement e of it otherwise (``correlated.py``).
     mountings : dict or None
         The sensors' mounting turns carried: ``{sensor: (first state, estimate (3 floats,
         [rad], body axes))}``. A vector whose sixth item names a sensor there takes its turn.
@@ -93,24 +90,21 @@ def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_er
         correlated = correlated_at is not None and bool(extra and extra[0])
         coil = extra[1] if coil_at is not None and len(extra) > 1 else None
         ux, uy, uz = (bx / nb, by / nb, bz / nb)
-        if correlated and not rotation:
+        if correlated:
             ux, uy, uz = ux - ex, uy - ey, uz - ez
         r1, r2 = np.zeros(n), np.zeros(n)
         r1[:3], r2[:3] = (-e2[0], -e2[1], -e2[2]), e1
         if correlated:
-            # A turn e of the sensor moves h by e x h: (e1, e2) . (e x h) = (e . e2, -e . e1),
-            # the attitude error's rows with their sign turned.
-            r1[correlated_at:correlated_at + 3], r2[correlated_at:correlated_at + 3] = (
-                (e2, (-e1[0], -e1[1], -e1[2])) if rotation else (e1, e2))
+            r1[correlated_at:correlated_at + 3], r2[correlated_at:correlated_at + 3] = e1, e2
         if coil is not None:
             cx, cy, cz = coil[0] / nb, coil[1] / nb, coil[2] / nb
             ux, uy, uz = ux - coil_calibration * cx, uy - coil_calibration * cy, uz - coil_calibration * cz
             r1[coil_at], r2[coil_at] = e1[0] * cx + e1[1] * cy + e1[2] * cz, e2[0] * cx + e2[1] * cy + e2[2] * cz
         y1, y2 = e1[0] * ux + e1[1] * uy + e1[2] * uz, e2[0] * ux + e2[1] * uy + e2[2] * uz
-        if correlated and rotation:
-            y1, y2 = y1 - (ex * e2[0] + ey * e2[1] + ez * e2[2]), y2 + (ex * e1[0] + ey * e1[1] + ez * e1[2])
         mounting = mountings.get(extra[2]) if mountings and len(extra) > 2 else None
-        if mounting is not None:  # a turn of the sensor, like the rotation form above
+        if mounting is not None:
+            # A turn m of the sensor moves h by m x h: (e1, e2) . (m x h) = (m . e2, -m . e1),
+            # the attitude error's rows with their sign turned.
             at, (mx, my, mz) = mounting
             r1[at:at + 3], r2[at:at + 3] = e2, (-e1[0], -e1[1], -e1[2])
             y1, y2 = y1 - (mx * e2[0] + my * e2[1] + mz * e2[2]), y2 + (mx * e1[0] + my * e1[1] + mz * e1[2])

@@ -68,7 +68,9 @@ directions flagged as correlated (the field's), a first-order Gauss-Markov proce
 axes (``correlated.py``); and one more, last: the relative error delta of the coils' field that
 the flight software subtracts from the magnetometer (its ground calibration, and the coils'
 gain where they saturate), Gauss-Markov too, with b = b_true + delta c for the field c it
-subtracted. Their updates then take the textbook form in m dimensions.
+subtracted; and, last, for each sensor named in ``mounting_sigmas``, its mounting: a
+constant turn m of its axes, b = h + m x h (three states each, no process noise). Their
+updates then take the textbook form in m dimensions.
 Each update returns its normalised innovation squared y^T S^-1 y, S = H P H^T + R,
 chi-square with 2 (vector) or 3 (quaternion) degrees of freedom when consistent.
 """
@@ -141,9 +143,6 @@ class MultiplicativeEKF:
         (0: by time alone) of the correlated error of the directions ``update`` is told
         are correlated, carried as three more states (last, starting at 0); None: not
         carried. ``covariance`` then has these three too.
-    correlated_rotation : bool
-        That error's form: a turn of the sensor's axes (its mounting; True) or a
-        displacement of the measured direction (False; ``measurements.measurement_model``).
     mounting_sigmas : dict or None
         ``{sensor: sigma_rad}``: carry each sensor's mounting, a constant turn of its axes
         with that 1 sigma per axis [rad] (> 0), as three more states (last, in this order, and
@@ -160,7 +159,7 @@ class MultiplicativeEKF:
     def __init__(self, q_bi_wxyz, bias_rad_s, covariance, gyro_noise_density_rad_s_rthz: float,
                  gyro_rate_random_walk_rad_s2_rthz: float, gyro_scale_sigma: float = 0.0,
                  sensitivity=None, correlated_error=None, coil_calibration=None, rate_scale_sigma=None,
-                 correlated_rotation: bool = False, mounting_sigmas=None):
+                 mounting_sigmas=None):
         self.q_bi = qnormalize(tuple(float(v) for v in q_bi_wxyz))
         self.bias = tuple(float(v) for v in bias_rad_s)
         self.sensitivity = None if sensitivity is None else tuple(float(v) for v in sensitivity)
@@ -168,7 +167,6 @@ class MultiplicativeEKF:
         # Where the correlated error's states begin, its sigma and tau; None: not carried.
         self._ce = None if correlated_error is None else (n, *map(float, (tuple(correlated_error) + (0.0,))[:3]))
         self.direction_error = (0.0, 0.0, 0.0)  # [rad] the correlated error's estimate, body axes
-        self._rotation = bool(correlated_rotation)
         n += 0 if correlated_error is None else 3
         # delta's index, sigma and tau; None: not carried
         self._coil = None if coil_calibration is None else (n, *map(float, coil_calibration))
@@ -378,7 +376,6 @@ class MultiplicativeEKF:
         h, y, r = measurement_model(self.q_bi, vectors, attitudes, self.P.shape[0],
                                     None if self._ce is None else self._ce[0], self.direction_error,
                                     None if self._coil is None else self._coil[0], self.coil_calibration,
-                                    self._rotation,
                                     {k: (at, self.mountings[k]) for k, at in self._mountings.items()})
         dx, self.P, nis = kalman_update(self.P, h, y, r)
         self._reset(dx.tolist())

@@ -14,7 +14,6 @@ from controllers.checks import POSITIVE, Bound, changed_first, check_bounds, is_
 
 _SECTION = "estimator"
 ESTIMATOR_TYPES = ("mekf", "truth")
-CORRELATED_FORMS = ("displacement", "rotation")  # estimator.magnetometer_correlated_form
 # Bounds of what a sensor the filter models can be: a measurement sigma below a
 # nanoradian is no sensor (the best star trackers reach a microradian), and gyro
 # noise or bias terms above 0.1 rad/s/sqrt(Hz), 0.1 rad/s^2/sqrt(Hz) and 1 rad/s
@@ -84,13 +83,10 @@ class EstimatorParams:
     magnetometer_correlated_sigma_rad: float = math.radians(2.0)
     magnetometer_correlation_time_s: float = 600.0
     magnetometer_correlation_turn_rad: float = 1.0
-    # How the correlated error moves the measured direction h: "displacement", by a vector e
-    # added to h (a bias over the field's strength), or "rotation", by a small turn e x h of
-    # the sensor's axes (its mounting). A mounting error fixed to the bus stays one turn as h
-    # moves in body axes, where no one displacement describes it.
-    magnetometer_correlated_form: str = "displacement"
-    # [rad] 1 sigma per axis of the magnetometer's mounting, a constant turn of its axes
-    # carried as three states of its own when > 0; 0: not carried.
+    # [rad] 1 sigma per axis of the magnetometer's mounting, a constant turn of its axes,
+    # carried as three states of its own when > 0 (0: not carried). A mounting moves the
+    # measured direction h by m x h: one turn as h sweeps round in body axes, which no one
+    # displacement of h (the correlated error above) describes.
     magnetometer_mounting_sigma_rad: float = 0.0
     # The relative error of the coils' field that the flight software subtracts from the
     # magnetometer, carried as one more state where the software compensates it
@@ -157,13 +153,9 @@ class EstimatorParams:
     def __post_init__(self):
         if self.type not in ESTIMATOR_TYPES:
             reject(_SECTION, "type", self.type, "one of " + ", ".join(map(repr, ESTIMATOR_TYPES)))
-        if self.magnetometer_correlated_form not in CORRELATED_FORMS:
-            reject(_SECTION, "magnetometer_correlated_form", self.magnetometer_correlated_form,
-                   "one of " + ", ".join(map(repr, CORRELATED_FORMS)))
         check_bounds(self, _SECTION)
         if not (is_real(self.diverged_sigma3_rad) and self.fine_sigma3_rad < self.diverged_sigma3_rad):
             named, other = changed_first(self, ("diverged_sigma3_rad", "fine_sigma3_rad"))
             reject(_SECTION, named, getattr(self, named), "fine_sigma3_rad < diverged_sigma3_rad "
                    f"({other} = {getattr(self, other)!r})")
-        store_floats(self, [f.name for f in fields(self)
-                           if f.name not in ("type", "divergence_window", "magnetometer_correlated_form")])
+        store_floats(self, [f.name for f in fields(self) if f.name not in ("type", "divergence_window")])
