@@ -89,9 +89,7 @@ def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_er
         bx, by, bz, nb, _, e1, e2 = line_of_sight(q, b_meas, r_ref)
         correlated = correlated_at is not None and bool(extra and extra[0])
         coil = extra[1] if coil_at is not None and len(extra) > 1 else None
-        ux, uy, uz = (bx / nb, by / nb, bz / nb)
-        if correlated:
-            ux, uy, uz = ux - ex, uy - ey, uz - ez
+        ux, uy, uz = (bx / nb - ex, by / nb - ey, bz / nb - ez) if correlated else (bx / nb, by / nb, bz / nb)
         r1, r2 = np.zeros(n), np.zeros(n)
         r1[:3], r2[:3] = (-e2[0], -e2[1], -e2[2]), e1
         if correlated:
@@ -126,4 +124,3 @@ def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_er
             r[at:at + 3, at:at + 3] = blk
             at += 3
     return np.array(rows), np.array(ys), r
-
