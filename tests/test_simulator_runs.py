@@ -305,7 +305,7 @@ def test_unstable_run_stops_with_the_time_and_keeps_finite_records():
     scenario = tumble_scenario(600.0, physics={"timestep_s": 0.1, "control_period_s": 0.1,
                                                "integrator": "Euler"})
     sim = Simulator(scenario)
-    sim._max_rotation_per_step = math.inf
+    sim._rotation.limit_rad = math.inf
     sim.books.max_momentum_drift = math.inf
     result = sim.run()
     assert result.error is not None
