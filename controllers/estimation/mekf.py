@@ -65,7 +65,7 @@ only while the body turns about axis j: in the spin, the spin axis's column (its
 factor and how much of the spin the other two axes read); at the orbit rate, hardly any.
 Optionally, three more states after those: a time-correlated error of the measured
 directions flagged as correlated (the field's), a first-order Gauss-Markov process in body
-axes (``correlated.py``); and one more, last: the relative error delta of the coils' field that
+axes (``correlated.py``); then one more: the relative error delta of the coils' field that
 the flight software subtracts from the magnetometer (its ground calibration, and the coils'
 gain where they saturate), Gauss-Markov too, with b = b_true + delta c for the field c it
 subtracted; and, last, for each sensor named in ``mounting_sigmas``, its mounting: a
