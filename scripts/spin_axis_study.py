@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aosat_mj.constants import WHEEL_INERTIA_KGM2
 from aosat_mj.loading import load_scenario
 from aosat_mj.rotations import quat_to_matrix_wxyz
 from aosat_mj.science.nutation import nutation_angle_rad, spin_axis_summary
@@ -63,11 +64,12 @@ STUDY = ([(a, "passive", 0.25, 100, s) for a in "xyz" for s in (0, 1, 2)]
 class WheelHold:
     """The wheel's motor holds the rotor at rest on the bus: tau_bus = k omega_w, coils off.
 
-    k = 2.39e-5 N m s, the rotor's axial moment over 1 s: a one-second time constant.
+    k = the rotor's axial moment over 1 s [N m s]: a one-second time constant.
     """
 
     def __call__(self, nav, mode=None) -> ActuatorCommand:
-        return ActuatorCommand(dipole_body_am2=np.zeros(3), wheel_torque_bus_nm=2.39e-5 * nav.wheel_speed_rad_s)
+        return ActuatorCommand(dipole_body_am2=np.zeros(3),
+                               wheel_torque_bus_nm=WHEEL_INERTIA_KGM2 * nav.wheel_speed_rad_s)
 
 
 def make_wheel_hold(scenario) -> WheelHold:

@@ -68,8 +68,9 @@ def energy_sink_rate(dissipation_w, momentum_nms, nutation_rad, inertia_spin_kgm
 
 def nutation_angle_rad(h_eci_nms, axis_eci) -> np.ndarray:
     """The angle between the momentum H (n, 3) and a body axis in ECI (n, 3) [rad]; (3,) each gives one."""
-    h, a = np.asarray(h_eci_nms, dtype=float), np.asarray(axis_eci, dtype=float)
-    angle = np.deg2rad(angle_deg(np.atleast_2d(h), np.broadcast_to(np.atleast_2d(a), np.atleast_2d(h).shape)))
+    h = np.asarray(h_eci_nms, dtype=float)
+    rows = np.atleast_2d(h)
+    angle = np.deg2rad(angle_deg(rows, np.broadcast_to(np.asarray(axis_eci, dtype=float), rows.shape)))
     return angle if h.ndim > 1 else angle[0]
 
 

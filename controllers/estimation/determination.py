@@ -77,6 +77,10 @@ class AttitudeDetermination:
         self._sin_min_angle = math.sin(math.radians(params.min_vector_angle_deg))
         self._field_correlated = params.magnetometer_correlated_sigma_rad > 0.0
         self._coil_state = coil_compensated and params.coil_calibration_sigma > 0.0
+        # The sensors' mounting turns carried, sensor -> 1 sigma per axis [rad], in state order.
+        self._mountings = {sensor: sigma for sensor, sigma in (("field", params.magnetometer_mounting_sigma_rad),
+                                                               ("sun", params.sun_sensor_mounting_sigma_rad))
+                           if sigma > 0.0}
         self._none_sigma3 = _frozen((math.pi,) * 3)
         self._none_bias_sigma3 = _frozen((3.0 * params.initial_bias_sigma_rad_s,) * 3)
         self.reset()
@@ -175,19 +179,13 @@ class AttitudeDetermination:
         cov = head_covariance(solution.boresight_body, p.star_tracker_sigma_rad, p.star_tracker_roll_sigma_rad)
         self._start(tuple(solution.q_bi_wxyz.tolist()), cov)
 
-    def _mounting_sigmas(self) -> dict:
-        """The sensors' mounting turns carried, sensor -> 1 sigma per axis [rad], in state order."""
-        p = self.params
-        return {sensor: sigma for sensor, sigma in (("field", p.magnetometer_mounting_sigma_rad),
-                                                    ("sun", p.sun_sensor_mounting_sigma_rad)) if sigma > 0.0}
-
     def _start(self, q_bi_wxyz, attitude_cov: np.ndarray) -> None:
         """The filter from attitude ``q_bi_wxyz`` and its covariance (3, 3); bias (and K) at their priors."""
         p = self.params
         carried = p.gyro_scale_factor_sigma > 0.0 or p.gyro_misalignment_sigma_rad > 0.0
         n = 15 if carried else 6
         sigma_c = p.magnetometer_correlated_sigma_rad
-        mounts = self._mounting_sigmas()
+        mounts = self._mountings
         extra = 3 * self._field_correlated + self._coil_state + 3 * len(mounts)
         cov = np.zeros((n + extra, n + extra))
         cov[:3, :3] = attitude_cov + p.initial_attitude_sigma_rad ** 2 * np.eye(3)
@@ -237,7 +235,7 @@ class AttitudeDetermination:
             sun_b = readings.sun_body.tolist()
             if all(map(math.isfinite, sun_b)):
                 vectors.append((sun_b, sun_ref_eci.tolist(), p.sun_sensor_sigma_rad)
-                               + ((False, None, "sun") if p.sun_sensor_mounting_sigma_rad > 0.0 else ()))
+                               + ((False, None, "sun") if "sun" in self._mountings else ()))
         if with_vectors and mag_valid:
             mag_b = readings.b_body_t.tolist()
             mag_r = b_ref_eci_t.tolist()
@@ -245,7 +243,7 @@ class AttitudeDetermination:
                 coil = readings.coil_field_body_t
                 vectors.append((mag_b, mag_r, p.magnetometer_sigma_rad, self._field_correlated,
                                 None if coil is None else coil.tolist())
-                               + (("field",) if p.magnetometer_mounting_sigma_rad > 0.0 else ()))
+                               + (("field",) if "field" in self._mountings else ()))
         attitudes = [(s.q_bi_wxyz.tolist(), s.boresight_body, p.star_tracker_sigma_rad,
                       p.star_tracker_roll_sigma_rad) for s in readings.star_solutions]
         nis, dof = f.update(vectors, attitudes)

@@ -75,13 +75,13 @@ def measurement_model(q, vectors, attitudes, n: int, correlated_at, direction_er
         Where the correlated direction error's three states begin; None: not carried.
     direction_error : 3 floats
         [rad] its estimate, body axes.
-    mountings : dict or None
-        The sensors' mounting turns carried: ``{sensor: (first state, estimate (3 floats,
-        [rad], body axes))}``. A vector whose sixth item names a sensor there takes its turn.
     coil_at : int or None
         The coils' calibration error's state; None: not carried.
     coil_calibration : float
         [-] its estimate.
+    mountings : dict or None
+        The sensors' mounting turns carried: ``{sensor: (first state, estimate (3 floats,
+        [rad], body axes))}``. A vector whose sixth item names a sensor there takes its turn.
     """
     rows, ys, blocks = [], [], []
     ex, ey, ez = direction_error
